@@ -1,0 +1,3 @@
+from fepf_pymunk.cli import main
+
+raise SystemExit(main())

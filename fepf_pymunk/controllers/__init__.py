@@ -1,0 +1,30 @@
+"""Controller registry: a name on the command line -> a factory building the controller."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from fepf_pymunk.controllers.base import Controller, Observation, steer_force
+from fepf_pymunk.controllers.direct import Direct
+from fepf_pymunk.world import WorldSpec
+
+Factory = Callable[..., Controller]
+
+CONTROLLERS: dict[str, Factory] = {
+    "direct": lambda world, params=None, rng=None: Direct(),
+}
+
+
+def make_controller(name: str, world: WorldSpec, params: str | None = None,
+                    rng: np.random.Generator | None = None) -> Controller:
+    """Build a controller by name; ``rng`` is the only source of randomness it may use."""
+    try:
+        factory = CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)})") from None
+    return factory(world, params=params, rng=rng)
+
+
+__all__ = ["CONTROLLERS", "Controller", "Observation", "make_controller", "steer_force"]

@@ -1,0 +1,56 @@
+"""The controller interface: a pure function from an observation snapshot to forces.
+
+A controller never touches pymunk; the physics adapter applies what it returns. Force
+units are newtons on bodies of ``mass`` kilograms (``UAV_MASS_KG`` by default).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from fepf_pymunk.obstacles import ObstacleSet
+
+RESPONSE_TIME_S = 0.2   # [s] time constant of the velocity-tracking autopilot
+MAX_ACCEL = 20.0        # [m/s^2] thrust limit of the autopilot (about 2 g)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What every UAV knows at one control step (the paper assumes cooperative UAVs)."""
+
+    time: float              # [s]
+    dt: float                # control period [s]
+    positions: np.ndarray    # (N, 2) [m]; a parked UAV keeps its last position
+    velocities: np.ndarray   # (N, 2) [m/s]
+    radii: np.ndarray        # (N,) [m]
+    speeds: np.ndarray       # (N,) velocity limits [m/s]
+    masses: np.ndarray       # (N,) [kg]
+    goals: np.ndarray        # (N, 2) [m]
+    active: np.ndarray       # (N,) bool: still flying (not parked at its goal)
+    obstacles: ObstacleSet   # static geometry
+    size: tuple[float, float]  # region width, height [m]
+
+
+class Controller(Protocol):
+    name: str
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        """One force per UAV, shape (N, 2) [N]; rows of inactive UAVs are ignored."""
+
+
+def steer_force(v_desired: np.ndarray, obs: Observation,
+                response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL) -> np.ndarray:
+    """Force that drives each velocity toward ``v_desired`` (a first-order autopilot)."""
+    accel = (v_desired - obs.velocities) / response_time
+    norm = np.linalg.norm(accel, axis=1, keepdims=True)
+    accel = accel * np.minimum(1.0, max_accel / np.maximum(norm, 1e-12))
+    return obs.masses[:, None] * accel
+
+
+def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row-wise unit vectors and norms; a zero row stays zero."""
+    norm = np.linalg.norm(v, axis=-1)
+    return v / np.where(norm > 0, norm, 1.0)[..., None], norm

@@ -1,0 +1,69 @@
+"""One summary per run, as a JSON-ready dict and as a short table for people."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fepf_pymunk.simulation import Flight
+
+
+def _num(x: float, digits: int = 3) -> float | None:
+    x = float(x)
+    return None if math.isnan(x) or math.isinf(x) else round(x, digits)
+
+
+def summarize(flight: Flight) -> dict:
+    world = flight.world
+    names = [u.name for u in world.uavs]
+    per_contacts = np.zeros(len(names), dtype=int)
+    for c in flight.contacts:
+        per_contacts[c.a_index] += 1
+        if c.b_index >= 0:
+            per_contacts[c.b_index] += 1
+    reached = ~np.isnan(flight.arrival_time)
+    seps = flight.min_separation
+    uavs = [{
+        "name": name,
+        "reached": bool(reached[i]),
+        "time_to_goal_s": _num(flight.arrival_time[i]),
+        "path_length_m": _num(flight.path_length[i]),
+        "min_separation_m": _num(seps[i]),
+        "collisions": int(per_contacts[i]),
+        "out_of_region": sum(1 for e in flight.exits if e.index == i),
+    } for i, name in enumerate(names)]
+    summary = {
+        "world": world.name,
+        "controller": flight.controller,
+        "seed": flight.seed,
+        "sim_time_s": _num(flight.sim_time),
+        "steps": flight.steps,
+        "all_reached": bool(reached.all()),
+        "total_path_length_m": _num(flight.path_length.sum()),
+        "min_separation_m": _num(np.nanmin(seps)) if np.isfinite(seps).any() else None,
+        "collisions": len(flight.contacts),
+        "out_of_region": len(flight.exits),
+        "wall_seconds": _num(flight.wall_seconds),
+        "uavs": uavs,
+        "contacts": [{"time_s": _num(c.time), "a": c.a, "b": c.b} for c in flight.contacts],
+        "exits": [{"time_s": _num(e.time), "uav": e.uav} for e in flight.exits],
+    }
+    summary.update(flight.extra)
+    return summary
+
+
+def table(summary: dict) -> str:
+    """A short human summary: one row per UAV and a totals line."""
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+    rows = [f"world {summary['world']!r}, controller {summary['controller']!r}: "
+            f"{summary['steps']} steps, {fmt(summary['sim_time_s'], '.2f')} s simulated",
+            f"{'UAV':<12} {'reached':>7} {'t_goal[s]':>9} {'path[m]':>9} {'min_sep[m]':>10} {'contacts':>8}"]
+    for u in summary["uavs"]:
+        rows.append(f"{u['name']:<12} {('yes' if u['reached'] else 'NO'):>7} {fmt(u['time_to_goal_s'], '9.2f')} "
+                    f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['collisions']:>8d}")
+    rows.append(f"{'total':<12} {('all' if summary['all_reached'] else 'NOT all'):>7} {'':>9} "
+                f"{fmt(summary['total_path_length_m'], '9.2f')} {fmt(summary['min_separation_m'], '10.2f')} "
+                f"{summary['collisions']:>8d}   out of region: {summary['out_of_region']}")
+    return "\n".join(rows)

@@ -1,0 +1,129 @@
+"""The flight loop: observe, control, step the physics, record; one function, any controller."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fepf_pymunk.controllers.base import Controller, Observation
+from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
+from fepf_pymunk.world import WorldSpec
+
+
+@dataclass(frozen=True)
+class RegionExit:
+    time: float   # [s]
+    uav: str
+    index: int
+
+
+@dataclass
+class Flight:
+    """Everything a run produced: trajectories for pictures, events and running metrics."""
+
+    world: WorldSpec
+    controller: str
+    times: np.ndarray          # (T+1,) [s]
+    positions: np.ndarray      # (T+1, N, 2) [m]
+    active: np.ndarray         # (T+1, N) bool: flying at that sample
+    arrival_time: np.ndarray   # (N,) [s], NaN if it never arrived
+    path_length: np.ndarray    # (N,) [m]
+    min_separation: np.ndarray  # (N,) [m] smallest gap to any other UAV or obstacle
+    contacts: list[Contact]
+    exits: list[RegionExit]
+    steps: int
+    wall_seconds: float
+    seed: int | None = None
+    clock: dict = field(default_factory=dict)  # wall seconds in "controller" and "physics" (pymunk)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def sim_time(self) -> float:
+        return float(self.times[-1])
+
+
+def separations(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
+                world: WorldSpec) -> np.ndarray:
+    """Smallest surface-to-surface gap from each active UAV to any other active UAV or any
+    obstacle, never negative; inactive UAVs get +inf."""
+    idx = np.flatnonzero(active)
+    out = np.full(len(positions), np.inf)
+    if len(idx) == 0:
+        return out
+    p, r = positions[idx], radii[idx]
+    best = np.full(len(idx), np.inf)
+    if len(idx) > 1:
+        gap = np.linalg.norm(p[:, None] - p[None], axis=2) - r[:, None] - r[None]
+        np.fill_diagonal(gap, np.inf)
+        best = gap.min(axis=1)
+    if len(world.obstacle_set):
+        best = np.minimum(best, world.obstacle_set.clearance(p, r).min(axis=1))
+    out[idx] = np.maximum(best, 0.0)
+    return out
+
+
+def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
+        max_time: float | None = None) -> Flight:
+    """Fly a world to completion (every UAV parked) or ``max_time``."""
+    wall = _time.perf_counter()
+    air = AirSpace(world)
+    n = len(world.uavs)
+    radii = np.array([u.radius for u in world.uavs])
+    speeds = np.array([u.speed for u in world.uavs])
+    goals = np.array([u.goal for u in world.uavs], dtype=float)
+    masses = np.full(n, UAV_MASS_KG)
+    w, h = world.size
+    limit = world.max_time if max_time is None else max_time
+    max_steps = int(math.ceil(limit / world.dt - 1e-9))
+
+    times = np.zeros(max_steps + 1)
+    positions = np.zeros((max_steps + 1, n, 2))
+    active_log = np.zeros((max_steps + 1, n), dtype=bool)
+    positions[0] = air.positions
+    active_log[0] = air.active
+    arrival = np.full(n, np.nan)
+    path = np.zeros(n)
+    min_sep = separations(air.positions, radii, air.active, world)
+    inside = np.ones(n, dtype=bool)
+    exits: list[RegionExit] = []
+
+    clock = {"controller": 0.0, "physics": 0.0}
+    step = 0
+    while step < max_steps and air.active.any():
+        t0 = _time.perf_counter()
+        obs = Observation(time=air.time, dt=world.dt, positions=air.positions.copy(),
+                          velocities=air.velocities.copy(), radii=radii, speeds=speeds, masses=masses,
+                          goals=goals, active=air.active.copy(), obstacles=world.obstacle_set, size=world.size)
+        forces = np.asarray(controller(obs), dtype=float)
+        t1 = _time.perf_counter()
+        before = air.positions.copy()
+        flying = air.active.copy()
+        air.step(forces, world.dt)
+        t2 = _time.perf_counter()
+        clock["controller"] += t1 - t0
+        clock["physics"] += t2 - t1
+        step += 1
+        now = air.positions
+        path[flying] += np.linalg.norm(now[flying] - before[flying], axis=1)
+        min_sep = np.minimum(min_sep, separations(now, radii, flying, world))
+        in_region = (now[:, 0] >= 0) & (now[:, 0] <= w) & (now[:, 1] >= 0) & (now[:, 1] <= h)
+        for i in np.flatnonzero(flying & inside & ~in_region):
+            exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
+        inside = np.where(flying, in_region, inside)
+        arrived = flying & (np.linalg.norm(now - goals, axis=1) <= world.goal_tolerance)
+        for i in np.flatnonzero(arrived):
+            arrival[i] = air.time
+            air.park(int(i))
+        times[step] = air.time
+        positions[step] = now
+        active_log[step] = air.active
+
+    return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
+                  times=times[:step + 1], positions=positions[:step + 1], active=active_log[:step + 1],
+                  arrival_time=arrival, path_length=path,
+                  min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
+                  contacts=list(air.contacts), exits=exits, steps=step,
+                  wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock)

@@ -1,0 +1,183 @@
+"""World files: the region, the UAVs and the static obstacles, as frozen dataclasses.
+
+Units: metres, seconds, m/s; the origin is the lower-left corner of the region
+[0, w] x [0, h]. Indices in error messages (``uav[0]``) count from 0 in file order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from fepf_pymunk.errors import InputError
+from fepf_pymunk.geometry import (convex_hull, ccw, dedupe_consecutive, distinct_count,
+                                  self_intersection, signed_area)
+from fepf_pymunk.schema import Table, read_toml
+
+DEFAULT_GOAL_TOLERANCE = 1.0  # [m]
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    name: str
+    start: tuple[float, float]  # [m]
+    goal: tuple[float, float]   # [m]
+    radius: float               # [m]
+    speed: float                # velocity limit [m/s]
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One static obstacle: a circle, a simple polygon (concave allowed) or a point cloud."""
+
+    name: str
+    kind: str                                    # "circle" | "polygon" | "points"
+    center: tuple[float, float] = (0.0, 0.0)     # circle only [m]
+    radius: float = 0.0                          # circle only [m]
+    vertices: tuple[tuple[float, float], ...] = ()  # polygon vertices or cloud points [m]
+
+    def outline(self) -> np.ndarray:
+        """The true shape the physics builds: CCW polygon (a cloud is its hull)."""
+        if self.kind == "polygon":
+            return ccw(dedupe_consecutive(np.array(self.vertices)))
+        return self.hull()
+
+    def hull(self) -> np.ndarray:
+        """The convex hull the controllers steer by (quickhull via scipy's Qhull)."""
+        if self.kind == "circle":
+            raise ValueError("a circle is its own hull")
+        return convex_hull(np.array(self.vertices))
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    name: str
+    size: tuple[float, float]     # region width, height [m]
+    dt: float                     # control period [s]
+    max_time: float               # [s]
+    goal_tolerance: float         # [m]
+    uavs: tuple[UavSpec, ...]
+    obstacles: tuple[ObstacleSpec, ...]
+    source: str = "<memory>"      # the file it came from, for messages
+
+    @cached_property
+    def obstacle_set(self):
+        from fepf_pymunk.obstacles import ObstacleSet
+        return ObstacleSet.from_specs(self.obstacles)
+
+    @property
+    def max_radius(self) -> float:
+        return max(u.radius for u in self.uavs)
+
+
+def load_world(path: str | Path) -> WorldSpec:
+    """Read and validate a world file; every problem raises one InputError line."""
+    path = Path(path)
+    return parse_world(read_toml(path), str(path), default_name=path.stem)
+
+
+def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSpec:
+    top = Table(data, source, "")
+    w = top.table("world")
+    name = w.string("name", default_name)
+    size = w.vec2("size", positive=True)
+    dt = w.number("dt", positive=True)
+    max_time = w.number("max_time", positive=True)
+    tol = w.number("goal_tolerance", DEFAULT_GOAL_TOLERANCE, positive=True)
+    w.finish()
+    if dt > max_time:
+        raise w.error("dt", f"must not exceed max_time ({max_time:g} s), got {dt:g}")
+
+    uavs = []
+    for i, t in enumerate(top.tables("uav")):
+        uav = UavSpec(name=t.string("name", f"UAV{i + 1}"), start=t.vec2("start"), goal=t.vec2("goal"),
+                      radius=t.number("radius", positive=True), speed=t.number("speed", positive=True))
+        t.finish()
+        uavs.append(uav)
+    if not uavs:
+        raise InputError(source, "uav", "at least one [[uav]] is required")
+
+    obstacles = [_parse_obstacle(t, i) for i, t in enumerate(top.tables("obstacle"))]
+    top.finish()
+
+    world = WorldSpec(name=name, size=size, dt=dt, max_time=max_time, goal_tolerance=tol,
+                      uavs=tuple(uavs), obstacles=tuple(obstacles), source=source)
+    _check_names(world)
+    _check_placement(world)
+    return world
+
+
+def _parse_obstacle(t: Table, i: int) -> ObstacleSpec:
+    name = t.string("name", f"obstacle{i + 1}")
+    kinds = [k for k in ("circle", "polygon", "points") if t.has(k)]
+    if len(kinds) != 1:
+        raise InputError(t.path, t.where, "needs exactly one of circle, polygon or points"
+                         + (f", got {' and '.join(kinds)}" if kinds else ""))
+    kind = kinds[0]
+    if kind == "circle":
+        c = t.table("circle")
+        spec = ObstacleSpec(name=name, kind=kind, center=c.vec2("center"), radius=c.number("radius", positive=True))
+        c.finish()
+    else:
+        pts = t.points(kind)
+        arr = np.array(pts, dtype=float).reshape(-1, 2)
+        if distinct_count(arr) < 3:
+            raise t.error(kind, "needs at least 3 distinct points")
+        if kind == "polygon":
+            poly = dedupe_consecutive(arr)
+            hit = self_intersection(poly) if abs(signed_area(poly)) > 1e-9 or len(poly) > 3 else None
+            if hit is not None:
+                raise t.error(kind, f"edges {hit[0]} and {hit[1]} intersect (self-intersecting polygon)")
+            if abs(signed_area(poly)) <= 1e-9:
+                raise t.error(kind, "has no area (its points are collinear)")
+        else:
+            try:
+                convex_hull(arr)
+            except ValueError as exc:
+                raise t.error(kind, str(exc)) from None
+        spec = ObstacleSpec(name=name, kind=kind, vertices=pts)
+    t.finish()
+    return spec
+
+
+def _check_names(world: WorldSpec) -> None:
+    seen: dict[str, str] = {}
+    labelled = [(f"uav[{i}]", u.name) for i, u in enumerate(world.uavs)] + \
+               [(f"obstacle[{i}]", o.name) for i, o in enumerate(world.obstacles)]
+    for where, name in labelled:
+        if name in seen:
+            raise InputError(world.source, f"{where}.name", f"'{name}' is already used by {seen[name]}")
+        seen[name] = where
+
+
+def _check_placement(world: WorldSpec) -> None:
+    """Starts and goals inside the region and clear of obstacles; start discs disjoint."""
+    w, h = world.size
+    obstacles = world.obstacle_set
+    radii = np.array([u.radius for u in world.uavs])
+    for key in ("start", "goal"):
+        pts = np.array([getattr(u, key) for u in world.uavs])
+        outside = ~((pts >= 0).all(axis=1) & (pts[:, 0] <= w) & (pts[:, 1] <= h))
+        if outside.any():
+            i = int(np.argmax(outside))
+            raise InputError(world.source, f"uav[{i}].{key}", f"({pts[i, 0]:g}, {pts[i, 1]:g}) is outside "
+                             f"the region [0, {w:g}] x [0, {h:g}]")
+        if len(obstacles):
+            dist, _ = obstacles.surface(pts, hull=False)
+            bad = dist < radii[:, None]
+            if bad.any():
+                i, k = (int(v) for v in np.argwhere(bad)[0])
+                what = "inside" if dist[i, k] < 0 else f"within the UAV's radius ({radii[i]:g} m) of"
+                raise InputError(world.source, f"uav[{i}].{key}", f"({pts[i, 0]:g}, {pts[i, 1]:g}) is {what} "
+                                 f"obstacle[{k}] '{obstacles.names[k]}'")
+    starts = np.array([u.start for u in world.uavs])
+    gap = np.linalg.norm(starts[:, None] - starts[None], axis=2)
+    overlap = np.triu(gap < radii[:, None] + radii[None], k=1)
+    if overlap.any():
+        i, j = (int(v) for v in np.argwhere(overlap)[0])
+        raise InputError(world.source, f"uav[{j}].start",
+                         f"its disc overlaps the start disc of uav[{i}] '{world.uavs[i].name}' "
+                         f"({gap[i, j]:g} m apart, radii {radii[i]:g} + {radii[j]:g} m)")

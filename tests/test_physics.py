@@ -1,0 +1,110 @@
+"""Physics sanity: straight flight, the speed cap, contacts, tunnelling, parking."""
+
+import numpy as np
+import pytest
+
+from conftest import world_text
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.physics import AirSpace
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+
+def one_uav(start, goal, radius=0.4, speed=7.5):
+    return f"""
+    [[uav]]
+    name = "solo"
+    start = {list(start)}
+    goal = {list(goal)}
+    radius = {radius}
+    speed = {speed}
+    """
+
+
+def test_straight_flight_in_empty_world(write_world):
+    world = load_world(write_world(world_text(one_uav((20.0, 30.0), (250.0, 270.0)))))
+    flight = fly(world, make_controller("direct", world))
+    straight = np.hypot(230.0, 240.0)
+    assert flight.arrival_time[0] > 0
+    assert abs(flight.path_length[0] - straight) <= 0.005 * straight
+    step_speed = np.linalg.norm(np.diff(flight.positions[:, 0], axis=0), axis=1) / world.dt
+    assert step_speed.max() <= 7.5 * (1 + 1e-9)
+    assert step_speed.max() > 7.4  # it did fly at full speed
+    assert flight.contacts == []
+
+
+def test_head_on_direct_records_a_contact(write_world):
+    uavs = one_uav((40.0, 150.0), (260.0, 150.0)).replace("solo", "east") + \
+        one_uav((260.0, 150.3), (40.0, 150.3), radius=0.5, speed=7.0).replace("solo", "west")
+    world = load_world(write_world(world_text(uavs)))
+    flight = fly(world, make_controller("direct", world))
+    assert len(flight.contacts) >= 1
+    c = flight.contacts[0]
+    assert {c.a, c.b} == {"east", "west"}
+    # they meet near the middle, where they reach each other after ~15 s
+    assert 10.0 < c.time < 20.0
+    assert np.nanmin(flight.min_separation) == 0.0  # never negative
+
+
+@pytest.mark.parametrize("speed", [7.5, 15.0])
+def test_no_tunnelling_through_a_thin_wall(write_world, speed):
+    wall = """
+    [[obstacle]]
+    name = "wall"
+    polygon = [[150.0, 50.0], [150.5, 50.0], [150.5, 250.0], [150.0, 250.0]]
+    """
+    world = load_world(write_world(world_text(one_uav((100.0, 150.0), (200.0, 150.0), radius=0.2,
+                                                      speed=speed), wall)))
+    flight = fly(world, make_controller("direct", world), max_time=30.0)
+    assert flight.positions[:, 0, 0].max() < 150.0  # never on or past the wall's near face
+    assert [c.b for c in flight.contacts][:1] == ["wall"]
+    assert np.isnan(flight.arrival_time[0])
+
+
+def test_concave_obstacle_contacts_count_once_per_touch(write_world):
+    # a U whose inner corner the UAV flies into: it touches two triangles at once
+    u_shape = """
+    [[obstacle]]
+    name = "u"
+    polygon = [[140,120],[170,120],[170,180],[160,180],[160,130],[150,130],[150,180],[140,180]]
+    """
+    world = load_world(write_world(world_text(one_uav((155.0, 200.0), (155.0, 100.0), radius=0.5), u_shape)))
+    flight = fly(world, make_controller("direct", world), max_time=20.0)
+    assert len(flight.contacts) == 1
+    assert flight.positions[:, 0, 1].min() > 130.0  # stopped at the U's bottom (y = 130), not beyond
+
+
+def test_arrived_uav_is_parked_and_no_longer_an_obstacle(write_world):
+    # UAV a parks at (150,150); UAV b's straight line passes through that point later
+    uavs = one_uav((100.0, 150.0), (150.0, 150.0)).replace("solo", "a") + \
+        one_uav((150.0, 60.0), (150.0, 240.0)).replace("solo", "b")
+    world = load_world(write_world(world_text(uavs)))
+    flight = fly(world, make_controller("direct", world))
+    assert flight.contacts == []
+    assert not flight.active[-1].any()
+    t_a = flight.arrival_time[0]
+    k = np.searchsorted(flight.times, t_a)
+    assert not flight.active[k, 0] and flight.active[k, 1]
+
+
+def test_leaving_the_region_is_an_event(write_world):
+    world = load_world(write_world(world_text(one_uav((5.0, 150.0), (5.0, 10.0)).replace("solo", "edge"))))
+    flight = fly(world, _Push(np.array([[-5.0, 0.0]])), max_time=3.0)  # 5 N west for 3 s: 22.5 m
+    assert flight.positions[-1, 0, 0] < 0  # the physics lets it out; the loop records it
+    assert [e.uav for e in flight.exits] == ["edge"]
+    assert 1.0 < flight.exits[0].time < 1.5  # x = 5 - 2.5 t^2 crosses 0 at t = 1.41 s
+
+
+class _Push:
+    name = "push"
+
+    def __init__(self, force):
+        self.force = force
+
+    def __call__(self, obs):
+        return np.repeat(self.force, len(obs.positions), axis=0)
+
+
+def test_substeps_follow_speed(write_world):
+    world = load_world(write_world(world_text(one_uav((20.0, 30.0), (250.0, 270.0), speed=7.5))))
+    assert AirSpace(world).substeps == 4  # 7.5 m/s * 0.05 s = 0.375 m -> at most 0.1 m a substep

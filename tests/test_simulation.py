@@ -1,0 +1,53 @@
+"""The loop: deterministic, bit for bit; metrics agree with the trajectories."""
+
+import json
+
+import numpy as np
+
+from conftest import WORLDS, run_cli
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.metrics import summarize
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+
+def test_same_world_twice_is_bit_identical():
+    world = load_world(WORLDS / "head-on.toml")
+    a = fly(world, make_controller("direct", world))
+    b = fly(load_world(WORLDS / "head-on.toml"), make_controller("direct", world))
+    assert a.positions.tobytes() == b.positions.tobytes()
+    assert a.contacts == b.contacts
+    assert summarize(a)["total_path_length_m"] == summarize(b)["total_path_length_m"]
+
+
+def test_path_length_is_sum_of_step_displacements():
+    world = load_world(WORLDS / "head-on.toml")
+    flight = fly(world, make_controller("direct", world))
+    for i in range(len(world.uavs)):
+        flying = flight.active[:-1, i]
+        steps = np.linalg.norm(np.diff(flight.positions[:, i], axis=0), axis=1)
+        assert np.isclose(steps[flying].sum(), flight.path_length[i])
+
+
+def test_run_json_matches_documented_shape(tmp_path):
+    out = tmp_path / "run.json"
+    proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "direct", "--json", out)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    for key in ("world", "controller", "sim_time_s", "steps", "all_reached", "total_path_length_m",
+                "min_separation_m", "collisions", "out_of_region", "uavs"):
+        assert key in data
+    assert data["world"] == "head-on" and data["controller"] == "direct"
+    assert data["collisions"] >= 1 and data["all_reached"]
+    assert {"name", "reached", "time_to_goal_s", "path_length_m", "min_separation_m",
+            "collisions"} <= set(data["uavs"][0])
+    assert sum(u["path_length_m"] for u in data["uavs"]) == np.round(data["total_path_length_m"], 3) or \
+        abs(sum(u["path_length_m"] for u in data["uavs"]) - data["total_path_length_m"]) < 0.01
+    assert "world 'head-on'" in proc.stdout
+    assert not list(tmp_path.glob(".*tmp*"))  # no temporary left behind
+
+
+def test_unknown_controller_is_bad_input():
+    proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "warp")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().startswith(f"{WORLDS / 'head-on.toml'}: --controller: unknown controller 'warp'")
