@@ -163,20 +163,18 @@ class PolygonBatch:
     def __len__(self) -> int:
         return len(self.a)
 
-    def surface(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance (negative inside) from points (N, 2) to each polygon, and the
-        nearest boundary point: shapes (N, P) and (N, P, 2)."""
-        p = points[:, None, None, :]
-        dist, nearest = segment_distance(p, self.a[None], self.b[None])
-        k = np.argmin(dist, axis=2)
-        n_idx = np.arange(len(points))[:, None]
-        p_idx = np.arange(len(self))[None, :]
-        d = dist[n_idx, p_idx, k]
-        near = nearest[n_idx, p_idx, k]
-        ay, by = self.a[None, ..., 1], self.b[None, ..., 1]
-        px, py = points[:, None, None, 0], points[:, None, None, 1]
+    def surface(self, points: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (negative inside) from each point (M, 2) to polygon ``rows[m]``
+        and the nearest boundary point: (M,) and (M, 2)."""
+        a, b = self.a[rows], self.b[rows]                      # (M, E, 2)
+        dist, nearest = segment_distance(points[:, None, :], a, b)
+        k = np.argmin(dist, axis=1)
+        m = np.arange(len(points))
+        d, near = dist[m, k], nearest[m, k]
+        ay, by = a[..., 1], b[..., 1]
+        px, py = points[:, None, 0], points[:, None, 1]
         straddle = (ay > py) != (by > py)
         with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = self.a[None, ..., 0] + (py - ay) * (self.b[None, ..., 0] - self.a[None, ..., 0]) / (by - ay)
-        inside = (np.count_nonzero(straddle & (px < x_cross), axis=2) % 2) == 1
+            x_cross = a[..., 0] + (py - ay) * (b[..., 0] - a[..., 0]) / (by - ay)
+        inside = (np.count_nonzero(straddle & (px < x_cross), axis=1) % 2) == 1
         return np.where(inside, -d, d), near

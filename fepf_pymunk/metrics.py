@@ -31,6 +31,7 @@ def summarize(flight: Flight) -> dict:
         "path_length_m": _num(flight.path_length[i]),
         "min_separation_m": _num(seps[i]),
         "collisions": int(per_contacts[i]),
+        "threshold_violations": int(flight.threshold_violations[i]),
         "out_of_region": sum(1 for e in flight.exits if e.index == i),
     } for i, name in enumerate(names)]
     summary = {
@@ -43,6 +44,8 @@ def summarize(flight: Flight) -> dict:
         "total_path_length_m": _num(flight.path_length.sum()),
         "min_separation_m": _num(np.nanmin(seps)) if np.isfinite(seps).any() else None,
         "collisions": len(flight.contacts),
+        "threshold_m": _num(flight.threshold),
+        "threshold_violations": int(flight.threshold_violations.sum()),
         "out_of_region": len(flight.exits),
         "wall_seconds": _num(flight.wall_seconds),
         "uavs": uavs,
@@ -56,14 +59,19 @@ def summarize(flight: Flight) -> dict:
 def table(summary: dict) -> str:
     """A short human summary: one row per UAV and a totals line."""
     def fmt(v, spec):
-        return "-" if v is None else format(v, spec)
+        text = "-" if v is None else format(v, spec)
+        width = int(spec.split(".")[0]) if spec[0].isdigit() else 0
+        return text.rjust(width)
     rows = [f"world {summary['world']!r}, controller {summary['controller']!r}: "
             f"{summary['steps']} steps, {fmt(summary['sim_time_s'], '.2f')} s simulated",
-            f"{'UAV':<12} {'reached':>7} {'t_goal[s]':>9} {'path[m]':>9} {'min_sep[m]':>10} {'contacts':>8}"]
+            f"{'UAV':<12} {'reached':>7} {'t_goal[s]':>9} {'path[m]':>9} {'min_sep[m]':>10} {'contacts':>8} "
+            f"{'<tau':>5}"]
     for u in summary["uavs"]:
         rows.append(f"{u['name']:<12} {('yes' if u['reached'] else 'NO'):>7} {fmt(u['time_to_goal_s'], '9.2f')} "
-                    f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['collisions']:>8d}")
+                    f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['collisions']:>8d} "
+                    f"{u['threshold_violations']:>5d}")
     rows.append(f"{'total':<12} {('all' if summary['all_reached'] else 'NOT all'):>7} {'':>9} "
                 f"{fmt(summary['total_path_length_m'], '9.2f')} {fmt(summary['min_separation_m'], '10.2f')} "
-                f"{summary['collisions']:>8d}   out of region: {summary['out_of_region']}")
+                f"{summary['collisions']:>8d} {summary['threshold_violations']:>5d}   "
+                f"out of region: {summary['out_of_region']}; tau = {fmt(summary['threshold_m'], '.2f')} m")
     return "\n".join(rows)

@@ -4,6 +4,7 @@ hulls for the controllers (the paper steers by quickhull hulls, Sec. 4.1.2)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
@@ -56,25 +57,47 @@ class ObstacleSet:
     def __len__(self) -> int:
         return len(self.names)
 
+    @cached_property
+    def _rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """For each obstacle, its row among the circles and among the polygons (-1 if not)."""
+        circle_row = np.full(len(self), -1)
+        circle_row[self.circle_index] = np.arange(len(self.circle_index))
+        poly_row = np.full(len(self), -1)
+        poly_row[self.polygon_index] = np.arange(len(self.polygon_index))
+        return circle_row, poly_row
+
+    def surface_pairs(self, points: np.ndarray, obstacle: np.ndarray, *, hull: bool
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance from point m (M, 2) to the surface of obstacle ``obstacle[m]``
+        (negative inside) and the nearest surface point: (M,) and (M, 2)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        obstacle = np.asarray(obstacle, dtype=int)
+        circle_row, poly_row = self._rows
+        dist = np.empty(len(points))
+        near = np.empty((len(points), 2))
+        is_circle = circle_row[obstacle] >= 0
+        if is_circle.any():
+            r = circle_row[obstacle[is_circle]]
+            center, radius = self.circle_center[r], self.circle_radius[r]
+            rel = points[is_circle] - center
+            norm = np.linalg.norm(rel, axis=1)
+            unit = np.where(norm[:, None] > 0, rel / np.where(norm > 0, norm, 1.0)[:, None], (1.0, 0.0))
+            dist[is_circle] = norm - radius
+            near[is_circle] = center + radius[:, None] * unit
+        if (~is_circle).any():
+            d, p = (self.hulls if hull else self.outlines).surface(points[~is_circle],
+                                                                   poly_row[obstacle[~is_circle]])
+            dist[~is_circle] = d
+            near[~is_circle] = p
+        return dist, near
+
     def surface(self, points: np.ndarray, *, hull: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance from each point (N, 2) to each obstacle's surface (negative
-        inside) and the nearest surface point: (N, K) and (N, K, 2)."""
+        """Every point against every obstacle: (N, K) and (N, K, 2)."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         n, k = len(points), len(self)
-        dist = np.empty((n, k))
-        near = np.empty((n, k, 2))
-        if len(self.circle_index):
-            rel = points[:, None, :] - self.circle_center[None]
-            norm = np.linalg.norm(rel, axis=2)
-            unit = rel / np.where(norm > 0, norm, 1.0)[..., None]
-            unit[norm == 0] = (1.0, 0.0)
-            dist[:, self.circle_index] = norm - self.circle_radius
-            near[:, self.circle_index] = self.circle_center + self.circle_radius[:, None] * unit
-        if len(self.polygon_index):
-            d, p = (self.hulls if hull else self.outlines).surface(points)
-            dist[:, self.polygon_index] = d
-            near[:, self.polygon_index] = p
-        return dist, near
+        pi, ki = np.repeat(np.arange(n), k), np.tile(np.arange(k), n)
+        dist, near = self.surface_pairs(points[pi], ki, hull=hull)
+        return dist.reshape(n, k), near.reshape(n, k, 2)
 
     def clearance(self, points: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """Surface-to-surface gap between UAV discs and the true obstacle shapes, never

@@ -10,6 +10,7 @@ import numpy as np
 
 from fepf_pymunk.controllers.base import Controller, Observation
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
+from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
 
 
@@ -36,6 +37,8 @@ class Flight:
     exits: list[RegionExit]
     steps: int
     wall_seconds: float
+    threshold: float = 0.0     # tau [m]
+    threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
     seed: int | None = None
     clock: dict = field(default_factory=dict)  # wall seconds in "controller" and "physics" (pymunk)
     extra: dict = field(default_factory=dict)
@@ -66,8 +69,14 @@ def separations(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
 
 
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
-        max_time: float | None = None) -> Flight:
-    """Fly a world to completion (every UAV parked) or ``max_time``."""
+        max_time: float | None = None, threshold: float | None = None) -> Flight:
+    """Fly a world to completion (every UAV parked) or ``max_time``.
+
+    ``threshold`` is the safety threshold tau [m] whose violations are counted; by
+    default the controller's own, else tau1 of the paper's uncertainties.
+    """
+    if threshold is None:
+        threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
     wall = _time.perf_counter()
     air = AirSpace(world)
     n = len(world.uavs)
@@ -87,6 +96,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     arrival = np.full(n, np.nan)
     path = np.zeros(n)
     min_sep = separations(air.positions, radii, air.active, world)
+    below = min_sep < threshold
+    violations = below.astype(int)
     inside = np.ones(n, dtype=bool)
     exits: list[RegionExit] = []
 
@@ -108,7 +119,11 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         step += 1
         now = air.positions
         path[flying] += np.linalg.norm(now[flying] - before[flying], axis=1)
-        min_sep = np.minimum(min_sep, separations(now, radii, flying, world))
+        sep = separations(now, radii, flying, world)
+        min_sep = np.minimum(min_sep, sep)
+        now_below = sep < threshold
+        violations += flying & now_below & ~below   # entries into the threshold
+        below = np.where(flying, now_below, below)
         in_region = (now[:, 0] >= 0) & (now[:, 0] <= w) & (now[:, 1] >= 0) & (now[:, 1] <= h)
         for i in np.flatnonzero(flying & inside & ~in_region):
             exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
@@ -126,4 +141,5 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   arrival_time=arrival, path_length=path,
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
-                  wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock)
+                  wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock,
+                  threshold=float(threshold), threshold_violations=violations)

@@ -34,7 +34,9 @@ def test_batched_distance_matches_brute_force():
     polys = [U_SHAPE + 50, convex_hull(rng.uniform(0, 20, (12, 2))), np.array([[0, 0], [4, 0], [4, 3]], float)]
     batch = PolygonBatch.of(polys)
     points = rng.uniform(-10, 90, (200, 2))
-    dist, near = batch.surface(points)
+    n, kk = len(points), len(polys)
+    dist, near = batch.surface(np.repeat(points, kk, axis=0), np.tile(np.arange(kk), n))
+    dist, near = dist.reshape(n, kk), near.reshape(n, kk, 2)
     for k, poly in enumerate(polys):
         a, b = poly, np.roll(poly, -1, axis=0)
         for n, p in enumerate(points):

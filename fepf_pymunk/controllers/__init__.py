@@ -12,8 +12,27 @@ from fepf_pymunk.world import WorldSpec
 
 Factory = Callable[..., Controller]
 
+def _fepf(world: WorldSpec, params: str | None = None, rng=None, name: str = "fepf",
+          default: str | None = None) -> Controller:
+    from fepf_pymunk.controllers.fepf import Fepf
+    from fepf_pymunk.params import load_params
+    return Fepf.build(world, load_params(params or default), name=name)
+
+
+def _potential(rotated: bool):
+    def factory(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+        from fepf_pymunk.controllers.potential import PotentialField
+        if params is not None:
+            raise ValueError("--params is for the fuzzy controllers; APF and EPF take their documented defaults")
+        return PotentialField(name="epf" if rotated else "apf", rotated=rotated)
+    return factory
+
+
 CONTROLLERS: dict[str, Factory] = {
     "direct": lambda world, params=None, rng=None: Direct(),
+    "apf": _potential(rotated=False),
+    "epf": _potential(rotated=True),
+    "fepf": _fepf,
 }
 
 

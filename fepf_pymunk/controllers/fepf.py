@@ -1,0 +1,84 @@
+"""FEPF (Sec. 3.1): the EPF's directions with magnitudes from two Mamdani systems.
+
+m_a = FIS-1(GOALDIST, VELDIFF) and m_r = FIS-2(OBSDIST, ANGDIFF) per obstacle in range,
+Eqs. (6)-(7), summed as Eq. (5), with symmetric blocking (Sec. 3.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fepf_pymunk.controllers.base import Observation
+from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
+from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
+                                            find_interactions, total_field)
+from fepf_pymunk.fuzzy import MamdaniFIS
+from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
+from fepf_pymunk.params import FepfParams
+from fepf_pymunk.world import WorldSpec
+
+
+def fis_inputs_attractive(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """GOALDIST = centre-to-goal distance minus the UAV's radius; VELDIFF = the speed of
+    the UAV relative to its (static) goal."""
+    goal = np.maximum(np.linalg.norm(obs.goals - obs.positions, axis=1) - obs.radii, 0.0)
+    return goal, np.linalg.norm(obs.velocities, axis=1)
+
+
+@dataclass(frozen=True)
+class Fepf:
+    fis1: MamdaniFIS
+    fis2: MamdaniFIS
+    reach: float                 # [m] OBSDIST beyond which FIS-2 gives exactly 0
+    threshold: float             # tau [m]
+    blocking: tuple[BlockingPair, ...] = ()
+    name: str = "fepf"
+    params: FepfParams | None = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def build(cls, world: WorldSpec, params: FepfParams, name: str = "fepf",
+              symmetric_blocking: bool = True) -> "Fepf":
+        tau = params.threshold_m
+        pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
+        return cls(attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome),
+                   tau, pairs, name, params)
+
+    def interactions(self, obs: Observation) -> Interactions:
+        return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking)
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        goal, vel = fis_inputs_attractive(obs)
+        m_a = self.fis1(goal, vel)
+        inter = self.interactions(obs)
+        m_r = np.maximum(self.fis2(inter.clearance, inter.angdiff), 0.0)
+        return field_to_force(obs, total_field(obs, m_a, inter, m_r, rotated=True))
+
+    def explain(self, obs: Observation, uav: int) -> dict:
+        """Why UAV ``uav`` does what it does at this step: every rule's firing strength."""
+        goal, vel = fis_inputs_attractive(obs)
+        w1 = self.fis1.fire(goal[uav:uav + 1], vel[uav:uav + 1])[0]
+        inter = self.interactions(obs)
+        rows = np.flatnonzero(inter.uav == uav)
+        w2 = self.fis2.fire(inter.clearance[rows], inter.angdiff[rows])
+        m_r = np.maximum(self.fis2(inter.clearance[rows], inter.angdiff[rows]), 0.0)
+        texts1 = self.fis1.rule_texts("the attractive magnitude")
+        texts2 = self.fis2.rule_texts("the repulsive magnitude")
+        obstacles = []
+        for n, row in enumerate(rows):
+            kind, other = inter.kind[row], inter.other[row]
+            if kind == KIND_UAV:
+                label = f"UAV {other}"
+            elif kind == KIND_MERGED:
+                pair = self.blocking[other]
+                label = f"merged ellipse of obstacles {pair.first} and {pair.second}"
+            else:
+                label = f"obstacle {obs.obstacles.names[other]}"
+            obstacles.append({"obstacle": label, "OBSDIST": float(inter.clearance[row]),
+                              "ANGDIFF": float(inter.angdiff[row]), "m_r": float(m_r[n]),
+                              "rules": [(t, float(s)) for t, s in zip(texts2, w2[n])]})
+        return {"uav": uav, "GOALDIST": float(goal[uav]), "VELDIFF": float(vel[uav]),
+                "m_a": float(self.fis1(goal[uav:uav + 1], vel[uav:uav + 1])[0]),
+                "attractive_rules": [(t, float(s)) for t, s in zip(texts1, w1)],
+                "obstacles": obstacles}

@@ -1,0 +1,173 @@
+"""What APF, EPF and FEPF share: finding the UAV-obstacle interactions of a step, the
+EPF's direction rule (Algorithm 1), and turning a field into a force.
+
+All interactions of a step are found by compiled k-d tree queries (pairs beyond the
+influence range never reach Python) and handled as flat arrays, one row per pair.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fepf_pymunk.controllers.base import Observation, steer_force, unit
+from fepf_pymunk.controllers.blocking import BlockingPair
+
+ALPHA = math.pi / 4       # [rad] EPF rotation angle (Algorithm 1)
+STILL_MPS = 1e-3          # [m/s] below this speed a UAV's heading is its goal direction
+KIND_UAV, KIND_STATIC, KIND_MERGED = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Interactions:
+    """One row per (UAV, obstacle-in-range) pair; ``other`` indexes UAVs, obstacles or
+    blocking pairs according to ``kind``."""
+
+    uav: np.ndarray        # (M,) int
+    other: np.ndarray      # (M,) int
+    kind: np.ndarray       # (M,) KIND_*
+    clearance: np.ndarray  # (M,) OBSDIST [m]: surface-to-surface
+    toward: np.ndarray     # (M, 2) unit vector from the UAV to the obstacle point
+    angdiff: np.ndarray    # (M,) ANGDIFF [rad] in [0, pi]
+    sign: np.ndarray       # (M,) +1: R = R_u (rotate +alpha), -1: R = R_u^T (Algorithm 1)
+
+    def __len__(self) -> int:
+        return len(self.uav)
+
+
+def headings(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """Unit heading (velocity, or goal direction when still) and speed of every UAV."""
+    vel_dir, speed = unit(obs.velocities)
+    goal_dir, _ = unit(obs.goals - obs.positions)
+    return np.where((speed > STILL_MPS)[:, None], vel_dir, goal_dir), speed
+
+
+def signed_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle from a to b, counter-clockwise positive, in (-pi, pi]."""
+    return np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], np.einsum("...i,...i->...", a, b))
+
+
+def rotate(v: np.ndarray, sign: np.ndarray, alpha: float = ALPHA) -> np.ndarray:
+    """R_u v for sign +1 and R_u^T v for sign -1, row-wise."""
+    c, s = math.cos(alpha), math.sin(alpha) * sign
+    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
+
+
+def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
+                      blocking: tuple[BlockingPair, ...] = ()) -> Interactions:
+    """Every active UAV's obstacles (other active UAVs, static hulls, merged ellipses) whose
+    clearance is below ``reach`` [m], in a canonical order (so sums are bit-reproducible)."""
+    act = np.flatnonzero(obs.active)
+    pos = obs.positions
+    heading, speed = headings(obs)
+    r = obs.radii
+    r_max = float(r[act].max()) if len(act) else 0.0
+    tree = cKDTree(pos[act]) if len(act) else None
+
+    parts_i, parts_j, parts_k, parts_d, parts_p = [], [], [], [], []
+    # UAV-UAV: centre distance below reach + both radii, both directions
+    if len(act) > 1:
+        pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
+        if len(pairs):
+            i, j = act[pairs[:, 0]], act[pairs[:, 1]]
+            i, j = np.concatenate([i, j]), np.concatenate([j, i])
+            d = np.linalg.norm(pos[j] - pos[i], axis=1) - r[i] - r[j]
+            keep = d < reach
+            parts_i.append(i[keep]); parts_j.append(j[keep]); parts_k.append(np.full(keep.sum(), KIND_UAV))
+            parts_d.append(d[keep]); parts_p.append(pos[j[keep]])
+    # UAV-static: enclosing circles within reach, then the exact hull distance
+    obstacles = obs.obstacles
+    if len(act) and len(obstacles):
+        otree = cKDTree(obstacles.bound_center)
+        sdm = tree.sparse_distance_matrix(otree, reach + r_max + float(obstacles.bound_radius.max()),
+                                          output_type="ndarray")
+        if len(sdm):
+            i, k = act[sdm["i"]], sdm["j"].astype(int)
+            near = sdm["v"] - obstacles.bound_radius[k] - r[i] < reach
+            i, k = i[near], k[near]
+            surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
+            d = surf - r[i]
+            if blocking:
+                i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking)
+                if extra is not None:
+                    ei, ek, ed, ep = extra
+                    parts_i.append(ei); parts_j.append(ek); parts_k.append(np.full(len(ei), KIND_MERGED))
+                    parts_d.append(ed); parts_p.append(ep)
+            keep = d < reach
+            parts_i.append(i[keep]); parts_j.append(k[keep]); parts_k.append(np.full(keep.sum(), KIND_STATIC))
+            parts_d.append(d[keep]); parts_p.append(point[keep])
+
+    if not parts_i:
+        empty = np.zeros(0)
+        return Interactions(empty.astype(int), empty.astype(int), empty.astype(int), empty,
+                            np.zeros((0, 2)), empty, empty)
+    i = np.concatenate(parts_i)
+    j = np.concatenate(parts_j)
+    kind = np.concatenate(parts_k)
+    clearance = np.concatenate(parts_d)
+    target = np.concatenate(parts_p)
+    order = np.lexsort((j, kind, i))
+    i, j, kind, clearance, target = i[order], j[order], kind[order], clearance[order], target[order]
+
+    toward, _ = unit(target - pos[i])
+    # a UAV inside a hull (only possible in a concave notch) is pushed out through the nearest side
+    toward = np.where((clearance < -r[i])[:, None], -toward, toward)
+    gamma_i = signed_angle(heading[i], toward)
+    angdiff = np.abs(gamma_i)
+    # Algorithm 1: the faster of the two decides; static obstacles have speed 0
+    is_uav = kind == KIND_UAV
+    speed_j = np.where(is_uav, speed[np.where(is_uav, j, 0)], 0.0)
+    gamma_j = np.where(is_uav, signed_angle(heading[np.where(is_uav, j, 0)], -toward), 0.0)
+    decider = np.where(speed[i] >= speed_j, gamma_i, gamma_j)
+    sign = np.where(decider >= 0, 1.0, -1.0)
+    return Interactions(i, j, kind, np.maximum(clearance, 0.0), toward, angdiff, sign)
+
+
+def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
+    """Swap the two obstacles of each blocking pair for their ellipse, for each UAV that
+    cannot pass the gap safely (gap < 2 (radius + threshold)) and is outside the ellipse."""
+    pos, r = obs.positions, obs.radii
+    act = np.flatnonzero(obs.active)
+    drop = np.zeros(len(i), dtype=bool)
+    ei, ek, ed, ep = [], [], [], []
+    for b, pair in enumerate(blocking):  # a handful of pairs per world, each vectorised over UAVs
+        cand = act[pair.gap < 2 * (r[act] + threshold)]
+        if not len(cand):
+            continue
+        dist, near = pair.ellipse.nearest(pos[cand])
+        use = (dist > r[cand]) & (dist - r[cand] < reach)
+        if not use.any():
+            continue
+        users = cand[use]
+        drop |= np.isin(i, users) & ((k == pair.first) | (k == pair.second))
+        ei.append(users); ek.append(np.full(len(users), b)); ed.append(dist[use] - r[users]); ep.append(near[use])
+    keep = ~drop
+    extra = (np.concatenate(ei), np.concatenate(ek), np.concatenate(ed), np.concatenate(ep)) if ei else None
+    return i[keep], k[keep], d[keep], point[keep], extra
+
+
+def field_to_force(obs: Observation, field: np.ndarray) -> np.ndarray:
+    """A field of magnitude 1 commands full speed along it; stronger fields saturate."""
+    direction, magnitude = unit(field)
+    v_desired = direction * (obs.speeds * np.minimum(magnitude, 1.0))[:, None]
+    return steer_force(v_desired, obs)
+
+
+def total_field(obs: Observation, attractive: np.ndarray, inter: Interactions, repulsive: np.ndarray,
+                rotated: bool) -> np.ndarray:
+    """Eq. (5): f_t = f_a + sum_i f_r,i, with f_a = m_a * (unit vector to the goal) and
+    f_r = m_r * R * (unit vector away from the obstacle) (Eqs. 6-7; R = I for plain APF)."""
+    goal_dir, _ = unit(obs.goals - obs.positions)
+    field = attractive[:, None] * goal_dir
+    if len(inter):
+        away = -inter.toward
+        if rotated:
+            away = rotate(away, inter.sign)
+        push = repulsive[:, None] * away
+        n = len(obs.positions)
+        field = field + np.stack([np.bincount(inter.uav, push[:, 0], n), np.bincount(inter.uav, push[:, 1], n)],
+                                 axis=1)
+    return field

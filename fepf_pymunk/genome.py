@@ -1,0 +1,129 @@
+"""The 25-gene FEPF genome P of Table III and how it becomes two fuzzy systems.
+
+The paper's Fig. 3 (the membership functions) is missing, so this module is where the
+choice is made and named; docs/model.md draws and explains it. Every genome inside the
+bounds decodes to valid, strictly ordered partitions (tested).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fepf_pymunk.fuzzy import MamdaniFIS, Partition
+
+N_GENES = 25
+N_REAL = 11
+# Table III bounds, P(1)..P(25)
+LOWER = np.array([0, 5, 0.1, 0.1, 0.2, 5, 5, 0, math.pi / 4, 0, 0] + [1] * 14, dtype=float)
+UPPER = np.array([50, 50, 1, 10, 1, 50, 50, math.pi, math.pi / 2, math.pi, 1] + [3] * 14, dtype=float)
+IS_INTEGER = np.arange(N_GENES) >= N_REAL
+
+# universes and named shape constants of the decoding
+GOALDIST_MAX_M = 200.0          # [m] GOALDIST universe top (P1 + 2 P2 <= 150 stays inside)
+VELDIFF_MAX_MPS = 25.0          # [m/s] VELDIFF universe top (P3 + 2 P4 <= 21 stays inside)
+OBSDIST_MAX_M = 200.0           # [m] OBSDIST universe top (P6 + 2 P7 <= 150 stays inside)
+ATTRACTIVE_MAX = 1.25           # m_a universe top; 1 is full speed, more saturates
+REPULSIVE_MAX = 1.5             # m_r universe top
+REPULSIVE_MID_RANGE = (0.1, 1.0)  # P(11) in [0, 1] maps linearly to the Medium peak of m_r
+MIN_CROSSOVER_FRACTION = 0.05   # ANGDIFF crossovers are at least this share of their room
+
+GOALDIST_TERMS = ("Close", "Medium", "Far")
+VELDIFF_TERMS = ("Small", "Medium", "Large")
+ATTRACTIVE_TERMS = ("Small", "Medium", "Large")
+OBSDIST_TERMS = ("Close", "Medium", "Far")
+ANGDIFF_TERMS = ("Small", "Medium", "Large")
+REPULSIVE_TERMS = ("Zero", "Medium", "Large")
+
+# Table I (FIS-1) and Table II (FIS-2): a cell is a gene number (12..25) or a fixed term (1..3)
+TABLE_I = (("fixed", 1), 12, 13), (14, 15, 16), (17, 18, 19)
+TABLE_II = (20, 21, 22), (23, 24, 25), (("fixed", 1), ("fixed", 1), ("fixed", 1))
+
+# The hand-set default: flies the canonical cases cleanly (see tests/test_controllers.py).
+DEFAULT_GENOME = np.array([
+    2.0, 8.0,                 # P1, P2: GOALDIST Close plateau 2 m, crossovers 8 m wide
+    0.5, 3.0,                 # P3, P4: VELDIFF Small plateau 0.5 m/s, crossovers 3 m/s wide
+    0.6,                      # P5: m_a Medium peak
+    5.0, 7.5,                 # P6, P7: OBSDIST Close plateau 5 m, crossovers 7.5 m wide (no push beyond 20 m)
+    0.2, math.pi / 4, math.pi / 2,  # P8-P10: ANGDIFF Medium peak at 45 deg, feet at 2.7 and 112.5 deg
+    0.4,                      # P11: m_r Medium peak position
+    3, 3, 3, 3, 3, 3, 3, 3,   # P12-P19: Table I free cells: Large unless close and slow
+    3, 3, 1, 3, 2, 1,         # P20-P25: Table II free cells: push hard only at what lies ahead
+])
+
+
+def _three(name, labels, lo, a, width, hi) -> Partition:
+    """Low plateau up to a, crossovers of ``width``: Low | Mid peak at a + width | High from a + 2 width."""
+    return Partition(name, labels, lo, a, a + width, a + 2 * width, hi)
+
+
+def clip_to_bounds(genome: np.ndarray) -> np.ndarray:
+    g = np.clip(np.asarray(genome, dtype=float), LOWER, UPPER)
+    g[IS_INTEGER] = np.round(g[IS_INTEGER])
+    return g
+
+
+class GenomeError(ValueError):
+    """A gene out of Table III's bounds; ``index`` is 0-based (None for the wrong length)."""
+
+    def __init__(self, index: int | None, reason: str):
+        self.index = index
+        super().__init__(reason)
+
+
+def check_genome(genome) -> np.ndarray:
+    """Raise GenomeError naming the first gene that is out of bounds or not integral."""
+    g = np.asarray(genome, dtype=float)
+    if g.shape != (N_GENES,):
+        raise GenomeError(None, f"needs {N_GENES} genes P(1)..P({N_GENES}), got {g.size}")
+    for i in range(N_GENES):
+        if not np.isfinite(g[i]):
+            raise GenomeError(i, f"P({i + 1}) must be finite, got {g[i]}")
+        if not LOWER[i] <= g[i] <= UPPER[i]:
+            raise GenomeError(i, f"P({i + 1}) = {g[i]:g} is outside Table III's bounds "
+                                 f"[{LOWER[i]:g}, {UPPER[i]:g}]")
+        if IS_INTEGER[i] and g[i] != round(g[i]):
+            raise GenomeError(i, f"P({i + 1}) = {g[i]:g} must be an integer (a rule consequent 1, 2 or 3)")
+    return g
+
+
+def _rules(table, g) -> np.ndarray:
+    return np.array([[(cell[1] if isinstance(cell, tuple) else int(g[cell - 1])) - 1 for cell in row]
+                     for row in table], dtype=int)
+
+
+def attractive_fis(genome) -> MamdaniFIS:
+    """FIS-1: GOALDIST and VELDIFF -> attractive magnitude m_a (Table I)."""
+    g = check_genome(genome)
+    goal = _three("GOALDIST", GOALDIST_TERMS, 0.0, g[0], g[1], GOALDIST_MAX_M)
+    vel = _three("VELDIFF", VELDIFF_TERMS, 0.0, g[2], g[3], VELDIFF_MAX_MPS)
+    c = g[4]
+    out = Partition("m_a", ATTRACTIVE_TERMS, 0.0, c / 2, c, (c + ATTRACTIVE_MAX) / 2, ATTRACTIVE_MAX)
+    return MamdaniFIS((goal, vel), out, _rules(TABLE_I, g))
+
+
+def repulsive_fis(genome) -> MamdaniFIS:
+    """FIS-2: OBSDIST and ANGDIFF -> repulsive magnitude m_r (Table II).
+
+    Zero is a trapezoid symmetric about 0, so when only Zero fires the centroid is
+    exactly 0: the Far row pushes nothing, and pairs beyond OBSDIST's Far plateau can
+    be skipped without changing the result.
+    """
+    g = check_genome(genome)
+    dist = _three("OBSDIST", OBSDIST_TERMS, 0.0, g[5], g[6], OBSDIST_MAX_M)
+    b = g[8]
+    d = MIN_CROSSOVER_FRACTION
+    a = b * (1 - d) * g[7] / math.pi
+    c = b + (math.pi - b) * (d + (1 - 2 * d) * g[9] / math.pi)
+    ang = Partition("ANGDIFF", ANGDIFF_TERMS, 0.0, a, b, c, math.pi)
+    lo, hi = REPULSIVE_MID_RANGE
+    m = lo + (hi - lo) * g[10]
+    out = Partition("m_r", REPULSIVE_TERMS, -m, m / 2, m, (m + REPULSIVE_MAX) / 2, REPULSIVE_MAX, low_top=-m / 2)
+    return MamdaniFIS((dist, ang), out, _rules(TABLE_II, g))
+
+
+def influence_range(genome) -> float:
+    """OBSDIST beyond which FIS-2 outputs exactly 0 (the start of Far's plateau) [m]."""
+    g = check_genome(genome)
+    return float(g[5] + 2 * g[6])
