@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -27,25 +28,62 @@ def _cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if bad else 0
 
 
+def build_controller(name, world, params=None, rng=None):
+    """A controller by name; a bad name is bad input like a bad file."""
+    from fepf_pymunk.controllers import make_controller
+    try:
+        return make_controller(name, world, params=params, rng=rng)
+    except ValueError as exc:
+        raise InputError(world.source, "--controller", str(exc)) from None
+
+
 def _cmd_run(args) -> int:
     from fepf_pymunk import atomic
-    from fepf_pymunk.controllers import make_controller
     from fepf_pymunk.metrics import summarize, table
     from fepf_pymunk.simulation import fly
     from fepf_pymunk.world import load_world
 
     world = load_world(args.world)
     rng = np.random.default_rng(args.seed)
-    try:
-        controller = make_controller(args.controller, world, params=args.params, rng=rng)
-    except ValueError as exc:
-        raise InputError(args.world, "--controller", str(exc)) from None
+    controller = build_controller(args.controller, world, args.params, rng)
+    probe = None
+    if args.explain:
+        from fepf_pymunk.explain import ExplainAt, format_explanation
+        probe = ExplainAt.parse(controller, world, args.explain)
+        controller = probe
     flight = fly(world, controller, seed=args.seed)
     summary = summarize(flight)
     print(table(summary))
+    if probe is not None:
+        print()
+        print(format_explanation(probe.result, world) if probe.result else
+              f"--explain: the run ended before t = {probe.at:g} s or the UAV had parked")
     if args.json:
         atomic.write_text(args.json, json.dumps(summary, indent=2) + "\n")
         print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_explain(args) -> int:
+    from fepf_pymunk.explain import describe
+    from fepf_pymunk.params import load_params
+    print(describe(load_params(args.params)))
+    return 0
+
+
+def _cmd_matrix(args) -> int:
+    from fepf_pymunk import atomic
+    from fepf_pymunk.matrix import fly_matrix, markdown
+    from fepf_pymunk.world import load_world
+    worlds = [load_world(p) for p in args.worlds]
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    rows = fly_matrix(worlds, names)
+    text = markdown(rows, names, args.title)
+    if args.out:
+        atomic.write_text(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        print(text)
     return 0
 
 
@@ -61,7 +99,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", metavar="OUT.json", help="write the run summary as JSON")
     run.add_argument("--seed", type=int, default=0,
                      help="seed of the run's random generator, handed to the controller (default: 0)")
+    run.add_argument("--explain", metavar="UAV@SECONDS",
+                     help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
     run.set_defaults(func=_cmd_run)
+
+    exp = sub.add_parser("explain", help="print the FEPF rule tables as sentences and its membership functions")
+    exp.add_argument("params", nargs="?", help="parameter file (default: the shipped default)")
+    exp.set_defaults(func=_cmd_explain)
+
+    mat = sub.add_parser("matrix", help="fly worlds with several controllers and tabulate who arrives")
+    mat.add_argument("worlds", nargs="+", metavar="WORLD")
+    mat.add_argument("--controllers", default="apf,epf,fepf")
+    mat.add_argument("--title", default="Which controller reaches which case")
+    mat.add_argument("--out", metavar="FILE.md")
+    mat.set_defaults(func=_cmd_matrix)
 
     val = sub.add_parser("validate", help="check world files without flying them")
     val.add_argument("files", nargs="+", metavar="FILE")
@@ -79,3 +130,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. piped into `head`
+        sys.stdout = open(os.devnull, "w")
+        return 0

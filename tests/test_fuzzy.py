@@ -1,0 +1,94 @@
+"""The batched Mamdani engine against scikit-fuzzy's ControlSystem (the oracle), and its parts."""
+
+import numpy as np
+import pytest
+
+from fepf_pymunk.fuzzy import MamdaniFIS, Partition, centroid
+from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
+
+skfuzzy = pytest.importorskip("skfuzzy")
+from skfuzzy import control as ctrl  # noqa: E402
+
+OUTPUT_SAMPLES = 4001  # the oracle's output universe: fine enough for 1e-6
+
+
+def random_genome(rng):
+    g = LOWER + (UPPER - LOWER) * rng.uniform(size=25)
+    g[IS_INTEGER] = rng.integers(1, 4, IS_INTEGER.sum())
+    return g
+
+
+def oracle(fis: MamdaniFIS, x1, x2):
+    """The same system in scikit-fuzzy; universes hold every corner, so its interpolation of
+    the input memberships is exact and only its output sampling differs."""
+    def universe(p: Partition, n: int, extra=()):
+        return np.union1d(np.linspace(p.lo, p.hi, n), np.concatenate([p.corners().ravel(), extra]))
+    a, b, out = fis.inputs[0], fis.inputs[1], fis.output
+    va = ctrl.Antecedent(universe(a, 201), "a")
+    vb = ctrl.Antecedent(universe(b, 201), "b")
+    vo = ctrl.Consequent(universe(out, OUTPUT_SAMPLES, [(out.a + out.b) / 2, (out.b + out.c) / 2]), "o",
+                         defuzzify_method="centroid")
+    for var, part in ((va, a), (vb, b)):
+        for k in range(3):
+            var[part.labels[k] + str(k)] = skfuzzy.trapmf(var.universe, list(part.corners()[k]))
+    used = sorted(set(fis.rules.ravel()))  # skfuzzy's array mode breaks on a term no rule uses
+    for k in used:
+        vo[str(k)] = skfuzzy.trapmf(vo.universe, list(out.corners()[k]))
+    rules = [ctrl.Rule(va[a.labels[i] + str(i)] & vb[b.labels[j] + str(j)], vo[str(fis.rules[i, j])])
+             for i in range(3) for j in range(3)]
+    sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+    sim.input["a"] = np.clip(x1, a.lo, a.hi)
+    sim.input["b"] = np.clip(x2, b.lo, b.hi)
+    sim.compute()
+    return sim.output["o"]
+
+
+@pytest.mark.parametrize("which", ["attractive", "repulsive"])
+def test_engine_agrees_with_scikit_fuzzy(which):
+    rng = np.random.default_rng(2024 if which == "attractive" else 2025)
+    worst = 0.0
+    for _ in range(20):
+        genome = random_genome(rng)
+        fis = attractive_fis(genome) if which == "attractive" else repulsive_fis(genome)
+        a, b = fis.inputs
+        # mostly inside the universes, some beyond (they saturate in both)
+        x1 = rng.uniform(a.lo, a.hi * 1.1, 1000)
+        x2 = rng.uniform(b.lo, b.hi * 1.05, 1000)
+        ours = fis(x1, x2)
+        theirs = oracle(fis, x1, x2)
+        worst = max(worst, float(np.abs(ours - theirs).max()))
+    assert worst < 1e-6, worst
+
+
+def test_memberships_shape_and_partition():
+    p = Partition("X", ("L", "M", "H"), 0.0, 2.0, 5.0, 9.0, 20.0)
+    x = np.array([-1.0, 0.0, 2.0, 3.5, 5.0, 7.0, 9.0, 20.0, 30.0])
+    m = p.memberships(x)
+    expected = np.array([[1, 0, 0], [1, 0, 0], [1, 0, 0], [0.5, 0.5, 0], [0, 1, 0], [0, 0.5, 0.5],
+                         [0, 0, 1], [0, 0, 1], [0, 0, 1]])
+    assert np.allclose(m, expected)
+    rng = np.random.default_rng(0)
+    assert np.allclose(p.memberships(rng.uniform(-5, 25, 1000)).sum(axis=1), 1.0)
+    with pytest.raises(ValueError):
+        Partition("bad", ("L", "M", "H"), 0.0, 5.0, 5.0, 9.0, 20.0)
+
+
+def test_symmetric_zero_term_defuzzifies_to_zero():
+    out = Partition("m_r", ("Zero", "Medium", "Large"), -0.4, 0.2, 0.4, 0.95, 1.5, low_top=-0.2)
+    assert np.allclose(centroid(out, np.array([[1.0, 0, 0], [0.3, 0, 0]])), 0.0)
+    # a lone triangle's centroid is its own centroid
+    assert np.isclose(centroid(out, np.array([[0, 1.0, 0]]))[0], (0.2 + 0.4 + 0.95) / 3)
+
+
+def test_rule_table_drives_the_output():
+    a = Partition("A", ("lo", "mid", "hi"), 0, 1, 2, 3, 4)
+    out = Partition("o", ("s", "m", "l"), 0, 0.25, 0.5, 0.75, 1.0)
+    rules = np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2]])
+    fis = MamdaniFIS((a, a), out, rules)
+    y = fis(np.array([0.0, 2.0, 4.0]), np.array([0.0, 0.0, 0.0]))
+    assert y[0] < y[1] < y[2]
+    flipped = MamdaniFIS((a, a), out, rules[::-1])
+    assert np.allclose(flipped(np.array([0.0, 4.0]), np.zeros(2)), y[[2, 0]])
+    w = fis.fire(np.array([2.0]), np.array([0.0]))
+    assert w.shape == (1, 9) and w[0, 3] == 1.0 and w.sum() == 1.0  # "A is mid and A is lo"
+    assert fis.rule_texts("o")[3] == "If A is mid and A is lo then o is m"
