@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -67,7 +68,12 @@ def _cmd_run(args) -> int:
 def _cmd_explain(args) -> int:
     from fepf_pymunk.explain import describe
     from fepf_pymunk.params import load_params
-    print(describe(load_params(args.params)))
+    params = load_params(args.params)
+    print(describe(params))
+    if args.plot:
+        from fepf_pymunk.plots import plot_memberships
+        plot_memberships(params.genome, args.plot, title=f"FEPF membership functions ({Path(params.source).name})")
+        print(f"wrote {args.plot}")
     return 0
 
 
@@ -78,7 +84,9 @@ def _cmd_matrix(args) -> int:
     worlds = [load_world(p) for p in args.worlds]
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     rows = fly_matrix(worlds, names)
-    text = markdown(rows, names, args.title)
+    command = "python -m fepf_pymunk matrix " + " ".join(
+        [*args.worlds, "--controllers", args.controllers, "--title", repr(args.title)] + (["--out", args.out] if args.out else []))
+    text = markdown(rows, names, args.title, command)
     if args.out:
         atomic.write_text(args.out, text)
         print(f"wrote {args.out}")
@@ -105,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     exp = sub.add_parser("explain", help="print the FEPF rule tables as sentences and its membership functions")
     exp.add_argument("params", nargs="?", help="parameter file (default: the shipped default)")
+    exp.add_argument("--plot", metavar="FILE.png", help="also draw every membership function")
     exp.set_defaults(func=_cmd_explain)
 
     mat = sub.add_parser("matrix", help="fly worlds with several controllers and tabulate who arrives")

@@ -19,7 +19,7 @@ def fly_matrix(worlds: list[WorldSpec], controllers: list[str]) -> list[dict]:
     return rows
 
 
-def markdown(rows: list[dict], controllers: list[str], title: str) -> str:
+def markdown(rows: list[dict], controllers: list[str], title: str, command: str = "") -> str:
     worlds = list(dict.fromkeys(r["world"] for r in rows))
     cell = {(r["world"], r["controller"]): r for r in rows}
     lines = [f"# {title}", "",
@@ -34,4 +34,6 @@ def markdown(rows: list[dict], controllers: list[str], title: str) -> str:
             sep = "-" if r["min_separation_m"] is None else f"{r['min_separation_m']:.2f}"
             cells.append(f"{verdict}: {r['total_path_length_m']:.1f} m, sep {sep} m, {r['collisions']} contacts")
         lines.append(f"| {w} | " + " | ".join(cells) + " |")
+    if command:
+        lines += ["", f"Regenerate with `{command}`."]
     return "\n".join(lines) + "\n"

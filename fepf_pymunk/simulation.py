@@ -7,6 +7,7 @@ import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Controller, Observation
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
@@ -51,21 +52,56 @@ class Flight:
 def separations(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
                 world: WorldSpec) -> np.ndarray:
     """Smallest surface-to-surface gap from each active UAV to any other active UAV or any
-    obstacle, never negative; inactive UAVs get +inf."""
+    obstacle's true shape, never negative; inactive UAVs get +inf.
+
+    Exact, but not dense: each UAV is checked against its few nearest centres (k-d tree)
+    and only rows whose answer those cannot prove are compared with everything.
+    """
     idx = np.flatnonzero(active)
     out = np.full(len(positions), np.inf)
     if len(idx) == 0:
         return out
     p, r = positions[idx], radii[idx]
-    best = np.full(len(idx), np.inf)
-    if len(idx) > 1:
-        gap = np.linalg.norm(p[:, None] - p[None], axis=2) - r[:, None] - r[None]
-        np.fill_diagonal(gap, np.inf)
-        best = gap.min(axis=1)
-    if len(world.obstacle_set):
-        best = np.minimum(best, world.obstacle_set.clearance(p, r).min(axis=1))
+    best = _nearest_uav_gap(p, r)
+    obstacles = world.obstacle_set
+    if len(obstacles):
+        best = np.minimum(best, _nearest_obstacle_gap(p, r, obstacles))
     out[idx] = np.maximum(best, 0.0)
     return out
+
+
+NEAREST_CANDIDATES = 6  # centres each UAV is checked against before any fallback
+
+
+def _nearest_uav_gap(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+    n = len(p)
+    if n < 2:
+        return np.full(n, np.inf)
+    k = min(n, NEAREST_CANDIDATES + 1)
+    d, j = cKDTree(p).query(p, k=k)
+    d, j = d[:, 1:], j[:, 1:]  # the first hit is the UAV itself
+    best = (d - r[:, None] - r[j]).min(axis=1)
+    if k < n:  # anyone beyond the k-th centre is at least this far away
+        loose = np.flatnonzero(best > d[:, -1] - r - r.max())
+        if len(loose):
+            gap = np.linalg.norm(p[loose, None] - p[None], axis=2) - r[loose, None] - r[None]
+            gap[np.arange(len(loose)), loose] = np.inf
+            best[loose] = gap.min(axis=1)
+    return best
+
+
+def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray:
+    n, m = len(p), len(obstacles)
+    k = min(m, NEAREST_CANDIDATES)
+    d, kk = cKDTree(obstacles.bound_center).query(p, k=k)
+    d, kk = d.reshape(n, k), kk.reshape(n, k)
+    surf, _ = obstacles.surface_pairs(np.repeat(p, k, axis=0), kk.ravel(), hull=False)
+    best = (surf.reshape(n, k) - r[:, None]).min(axis=1)
+    if k < m:  # obstacles beyond the k-th centre are at least this far away
+        loose = np.flatnonzero(best > d[:, -1] - obstacles.bound_radius.max() - r)
+        if len(loose):
+            best[loose] = obstacles.clearance(p[loose], r[loose]).min(axis=1)
+    return best
 
 
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,

@@ -6,8 +6,8 @@ import pytest
 from fepf_pymunk.fuzzy import MamdaniFIS, Partition, centroid
 from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
 
-skfuzzy = pytest.importorskip("skfuzzy")
-from skfuzzy import control as ctrl  # noqa: E402
+pytest.importorskip("skfuzzy")
+from fepf_pymunk.oracle import skfuzzy_outputs  # noqa: E402
 
 OUTPUT_SAMPLES = 4001  # the oracle's output universe: fine enough for 1e-6
 
@@ -16,31 +16,6 @@ def random_genome(rng):
     g = LOWER + (UPPER - LOWER) * rng.uniform(size=25)
     g[IS_INTEGER] = rng.integers(1, 4, IS_INTEGER.sum())
     return g
-
-
-def oracle(fis: MamdaniFIS, x1, x2):
-    """The same system in scikit-fuzzy; universes hold every corner, so its interpolation of
-    the input memberships is exact and only its output sampling differs."""
-    def universe(p: Partition, n: int, extra=()):
-        return np.union1d(np.linspace(p.lo, p.hi, n), np.concatenate([p.corners().ravel(), extra]))
-    a, b, out = fis.inputs[0], fis.inputs[1], fis.output
-    va = ctrl.Antecedent(universe(a, 201), "a")
-    vb = ctrl.Antecedent(universe(b, 201), "b")
-    vo = ctrl.Consequent(universe(out, OUTPUT_SAMPLES, [(out.a + out.b) / 2, (out.b + out.c) / 2]), "o",
-                         defuzzify_method="centroid")
-    for var, part in ((va, a), (vb, b)):
-        for k in range(3):
-            var[part.labels[k] + str(k)] = skfuzzy.trapmf(var.universe, list(part.corners()[k]))
-    used = sorted(set(fis.rules.ravel()))  # skfuzzy's array mode breaks on a term no rule uses
-    for k in used:
-        vo[str(k)] = skfuzzy.trapmf(vo.universe, list(out.corners()[k]))
-    rules = [ctrl.Rule(va[a.labels[i] + str(i)] & vb[b.labels[j] + str(j)], vo[str(fis.rules[i, j])])
-             for i in range(3) for j in range(3)]
-    sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
-    sim.input["a"] = np.clip(x1, a.lo, a.hi)
-    sim.input["b"] = np.clip(x2, b.lo, b.hi)
-    sim.compute()
-    return sim.output["o"]
 
 
 @pytest.mark.parametrize("which", ["attractive", "repulsive"])
@@ -55,7 +30,7 @@ def test_engine_agrees_with_scikit_fuzzy(which):
         x1 = rng.uniform(a.lo, a.hi * 1.1, 1000)
         x2 = rng.uniform(b.lo, b.hi * 1.05, 1000)
         ours = fis(x1, x2)
-        theirs = oracle(fis, x1, x2)
+        theirs = skfuzzy_outputs(fis, x1, x2, OUTPUT_SAMPLES)
         worst = max(worst, float(np.abs(ours - theirs).max()))
     assert worst < 1e-6, worst
 

@@ -51,3 +51,24 @@ def test_unknown_controller_is_bad_input():
     proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "warp")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith(f"{WORLDS / 'head-on.toml'}: --controller: unknown controller 'warp'")
+
+
+def test_separations_match_dense_computation():
+    import sys
+    sys.path.insert(0, str(WORLDS.parent / "bench"))
+    from common import random_world
+
+    from fepf_pymunk.simulation import separations
+    rng = np.random.default_rng(11)
+    world = random_world(80, 30, seed=5)
+    r = np.array([u.radius for u in world.uavs])
+    for _ in range(5):
+        p = rng.uniform(0, 300, (80, 2))
+        active = rng.uniform(size=80) < 0.8
+        got = separations(p, r, active, world)
+        q, rr = p[active], r[active]
+        gap = np.linalg.norm(q[:, None] - q[None], axis=2) - rr[:, None] - rr[None]
+        np.fill_diagonal(gap, np.inf)
+        dense = np.maximum(np.minimum(gap.min(axis=1), world.obstacle_set.clearance(q, rr).min(axis=1)), 0)
+        assert np.allclose(got[active], dense)
+        assert np.isinf(got[~active]).all()
