@@ -203,3 +203,10 @@ def test_run_every_controller_from_the_command_line(tmp_path):
     proc = run_cli("run", CASES / "head-on.toml", "--controller", "fepf", "--params",
                    ROOT / "fepf_pymunk" / "data" / "fepf-default.toml")
     assert proc.returncode == 0, proc.stderr
+
+
+def test_membership_plot_is_written(tmp_path):
+    out = tmp_path / "mf.png"
+    proc = run_cli("explain", "--plot", out)
+    assert proc.returncode == 0, proc.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
