@@ -95,6 +95,29 @@ def _cmd_matrix(args) -> int:
     return 0
 
 
+def _cmd_generate(args) -> int:
+    from fepf_pymunk import atomic
+    from fepf_pymunk.generator import generate
+    from fepf_pymunk.world import parse_world
+    from fepf_pymunk.worldfile import format_world
+    import tomllib
+    for flag, value, least in (("--uavs", args.uavs, 1), ("--obstacles", args.obstacles, 0)):
+        if value < least:
+            raise InputError(args.out, flag, f"must be at least {least}, got {value}")
+    try:
+        world = generate(args.uavs, args.seed, args.obstacles)
+    except ValueError as exc:
+        raise InputError(args.out, "--uavs/--obstacles", str(exc)) from None
+    header = (f"Random world: python -m fepf_pymunk generate --uavs {args.uavs} --seed {args.seed} "
+              f"--obstacles {args.obstacles}\nStarts in a band along one edge, goals on the opposite side; "
+              "no local-minimum or GNRON traps (Sec. 4.1.2).")
+    text = format_world(world, header)
+    parse_world(tomllib.loads(text), args.out)  # what is written must load
+    atomic.write_text(args.out, text)
+    print(f"wrote {args.out} ({args.uavs} UAVs, {args.obstacles} obstacles)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m fepf_pymunk",
                                      description="Fly, check and measure UAV collision-avoidance worlds.")
@@ -122,6 +145,13 @@ def build_parser() -> argparse.ArgumentParser:
     mat.add_argument("--title", default="Which controller reaches which case")
     mat.add_argument("--out", metavar="FILE.md")
     mat.set_defaults(func=_cmd_matrix)
+
+    gen = sub.add_parser("generate", help="write a random Monte Carlo world file (Sec. 4.1.2)")
+    gen.add_argument("--uavs", type=int, required=True)
+    gen.add_argument("--seed", type=int, required=True)
+    gen.add_argument("--obstacles", type=int, default=6)
+    gen.add_argument("-o", "--out", required=True, metavar="FILE.toml")
+    gen.set_defaults(func=_cmd_generate)
 
     val = sub.add_parser("validate", help="check world files without flying them")
     val.add_argument("files", nargs="+", metavar="FILE")

@@ -1,0 +1,105 @@
+"""The paper's scenarios as world files: the training world (Fig. 5) and the various-shapes
+testing world (Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts
+here are chosen so that each situation really arises (checked with the controllers in
+tests/test_paperworlds.py). Radii and speeds are drawn once from a seed.
+
+    python -m fepf_pymunk.paperworlds     # rewrites worlds/training.toml and worlds/shapes.toml
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fepf_pymunk import atomic
+from fepf_pymunk.generator import RADIUS_RANGE_M, SPEED_RANGE_MPS
+from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
+from fepf_pymunk.worldfile import format_world
+
+TRAINING_SEED = 5
+SHAPES_SEED = 9
+WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
+
+
+def _draw(rng: np.random.Generator, n: int) -> list[tuple[float, float]]:
+    """(radius, speed) per UAV in the paper's ranges, rounded as written."""
+    return [(round(float(rng.uniform(*RADIUS_RANGE_M)), 3), round(float(rng.uniform(*SPEED_RANGE_MPS)), 3))
+            for _ in range(n)]
+
+
+def training() -> tuple[WorldSpec, str, dict[str, str]]:
+    routes = [("UAV1", (20.0, 70.0), (262.0, 70.0)), ("UAV2", (30.0, 110.0), (270.0, 200.0)),
+              ("UAV3", (20.0, 250.0), (280.0, 250.0)), ("UAV4", (30.0, 200.0), (270.0, 110.0))]
+    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in zip(routes, _draw(np.random.default_rng(TRAINING_SEED), 4)))
+    obstacles = (
+        ObstacleSpec("aligned", "circle", center=(100.0, 70.0), radius=12.0),
+        ObstacleSpec("beside-goal", "circle", center=(262.0, 78.0), radius=5.0),
+        ObstacleSpec("block-north", "circle", center=(150.0, 258.15), radius=8.0),
+        ObstacleSpec("block-south", "circle", center=(150.0, 241.85), radius=8.0),
+        ObstacleSpec("west-tower", "circle", center=(90.0, 155.0), radius=8.0),
+        ObstacleSpec("east-tower", "circle", center=(210.0, 155.0), radius=8.0),
+        ObstacleSpec("depot", "polygon", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
+    )
+    world = WorldSpec("training", (300.0, 300.0), 0.05, 120.0, 1.0, uavs, obstacles)
+    header = f"""The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation in one world.
+Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {TRAINING_SEED}
+in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+    notes = {
+        "UAV1": "UAV1 meets an obstacle exactly on its straight path (local minimum), then a goal beside an obstacle (GNRON)",
+        "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
+        "UAV3": "UAV3 meets two obstacles blocking symmetrically (local minimum)",
+        "UAV4": "UAV4 crosses UAV2 at about (150, 155)",
+        "aligned": "local minimum: centred exactly on UAV1's start-goal line",
+        "beside-goal": "GNRON: 3 m from UAV1's goal (surface to goal)",
+        "block-north": "symmetric blocking: a 0.3 m gap on UAV3's line, narrower than any UAV (diameters 0.4-1.2 m)",
+        "block-south": "symmetric blocking: the other half of the pair",
+        "west-tower": "static obstacles around the UAV2-UAV4 crossing",
+        "east-tower": "static obstacles around the UAV2-UAV4 crossing",
+        "depot": "static obstacles around the UAV2-UAV4 crossing",
+    }
+    return world, header, notes
+
+
+def shapes() -> tuple[WorldSpec, str, dict[str, str]]:
+    routes = [("UAV1", (20.0, 60.0), (280.0, 70.0)), ("UAV2", (20.0, 240.0), (280.0, 230.0)),
+              ("UAV3", (60.0, 20.0), (70.0, 280.0)), ("UAV4", (240.0, 280.0), (230.0, 20.0))]
+    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in zip(routes, _draw(np.random.default_rng(SHAPES_SEED), 4)))
+    obstacles = (
+        ObstacleSpec("trapezoid", "polygon", vertices=((135.0, 58.0), (165.0, 58.0), (158.0, 78.0), (142.0, 78.0))),
+        ObstacleSpec("u-shape", "polygon", vertices=((140.0, 221.0), (170.0, 221.0), (170.0, 251.0), (140.0, 251.0),
+                                                     (140.0, 243.0), (162.0, 243.0), (162.0, 229.0), (140.0, 229.0))),
+        ObstacleSpec("parallelogram", "polygon", vertices=((55.0, 140.0), (70.0, 140.0), (78.0, 162.0), (63.0, 162.0))),
+        ObstacleSpec("rectangle", "polygon", vertices=((226.0, 142.0), (246.0, 142.0), (246.0, 156.0), (226.0, 156.0))),
+    )
+    world = WorldSpec("shapes", (300.0, 300.0), 0.05, 120.0, 1.0, uavs, obstacles)
+    header = f"""The various-shapes testing scenario (the paper's Figs. 6 and 9, Sec. 4.1.2, Table V).
+Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {SHAPES_SEED}
+in 0.2-0.6 m and 6.5-7.5 m/s. The controllers steer by each obstacle's quickhull hull;
+the physics keeps the true shapes (the U stays a U). Units: m, s, m/s."""
+    notes = {
+        "UAV1": "UAV1 flies east past the trapezoid and crosses UAV3 and UAV4 near the south corners",
+        "UAV2": "UAV2 flies east straight into the U's mouth: only its hull keeps it out",
+        "UAV3": "UAV3 flies north past the parallelogram",
+        "UAV4": "UAV4 flies south past the rectangle",
+        "trapezoid": "trapezoid, 3 m off UAV1's straight line",
+        "u-shape": "U-shape (concave polygon) opening west toward UAV2",
+        "parallelogram": "parallelogram, 1.5 m off UAV3's straight line",
+        "rectangle": "rectangle, 1 m off UAV4's straight line",
+    }
+    return world, header, notes
+
+
+def write_all(folder: Path = WORLDS_DIR) -> list[Path]:
+    paths = []
+    for make in (training, shapes):
+        world, header, notes = make()
+        path = folder / f"{world.name}.toml"
+        atomic.write_text(path, format_world(world, header, notes))
+        paths.append(path)
+    return paths
+
+
+if __name__ == "__main__":
+    for p in write_all():
+        print(f"wrote {p}")

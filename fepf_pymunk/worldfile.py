@@ -1,0 +1,46 @@
+"""Write a WorldSpec back as a world file: fixed decimals, so the same spec gives the same
+bytes (the generator's reproducibility rests on it)."""
+
+from __future__ import annotations
+
+import json
+
+from fepf_pymunk.world import ObstacleSpec, WorldSpec
+
+
+def _num(x: float, digits: int) -> str:
+    text = f"{x:.{digits}f}"
+    return "0." + "0" * digits if text.startswith("-") and float(text) == 0 else text
+
+
+def _pair(p, digits: int) -> str:
+    return f"[{_num(p[0], digits)}, {_num(p[1], digits)}]"
+
+
+def format_world(world: WorldSpec, header: str = "", notes: dict[str, str] | None = None,
+                 digits: int = 3) -> str:
+    """The world file's text; ``notes`` maps a UAV's or obstacle's name to a comment."""
+    notes = notes or {}
+    lines = [f"# {line}".rstrip() for line in header.strip().splitlines()] if header.strip() else []
+    lines += ["[world]", f"name = {json.dumps(world.name)}", f"size = {_pair(world.size, digits)}    # [m]",
+              f"dt = {world.dt!r}    # control period [s]", f"max_time = {world.max_time!r}    # [s]",
+              f"goal_tolerance = {world.goal_tolerance!r}    # [m]"]
+    for u in world.uavs:
+        lines.append("")
+        if u.name in notes:
+            lines.append(f"# {notes[u.name]}")
+        lines += ["[[uav]]", f"name = {json.dumps(u.name)}", f"start = {_pair(u.start, digits)}",
+                  f"goal = {_pair(u.goal, digits)}", f"radius = {_num(u.radius, digits)}    # [m]",
+                  f"speed = {_num(u.speed, digits)}    # [m/s]"]
+    for o in world.obstacles:
+        lines.append("")
+        if o.name in notes:
+            lines.append(f"# {notes[o.name]}")
+        lines += ["[[obstacle]]", f"name = {json.dumps(o.name)}", _shape(o, digits)]
+    return "\n".join(lines) + "\n"
+
+
+def _shape(o: ObstacleSpec, digits: int) -> str:
+    if o.kind == "circle":
+        return f"circle = {{ center = {_pair(o.center, digits)}, radius = {_num(o.radius, digits)} }}"
+    return f"{o.kind} = [" + ", ".join(_pair(p, digits) for p in o.vertices) + "]"
