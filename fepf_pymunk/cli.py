@@ -45,24 +45,60 @@ def _cmd_run(args) -> int:
     from fepf_pymunk.world import load_world
 
     world = load_world(args.world)
-    rng = np.random.default_rng(args.seed)
-    controller = build_controller(args.controller, world, args.params, rng)
-    probe = None
-    if args.explain:
-        from fepf_pymunk.explain import ExplainAt, format_explanation
-        probe = ExplainAt.parse(controller, world, args.explain)
-        controller = probe
-    flight = fly(world, controller, seed=args.seed)
-    summary = summarize(flight)
-    print(table(summary))
+    names = [c.strip() for c in (args.compare or args.controller).split(",") if c.strip()]
+    if not names:
+        raise InputError(args.world, "--compare", "needs at least one controller name")
+    video = _video_settings(args, world)
+    flights, summaries, probe = [], [], None
+    for name in names:
+        rng = np.random.default_rng(args.seed)
+        controller = build_controller(name, world, args.params if name.startswith("fepf") else None, rng)
+        if args.explain and len(flights) == 0:
+            from fepf_pymunk.explain import ExplainAt
+            probe = ExplainAt.parse(controller, world, args.explain)
+            controller = probe
+        flight = fly(world, controller, seed=args.seed)
+        flights.append((flight, getattr(controller, "controller", controller)))
+        summaries.append(summarize(flight))
+        print(table(summaries[-1]))
+        if len(names) > 1:
+            print()
     if probe is not None:
+        from fepf_pymunk.explain import format_explanation
         print()
         print(format_explanation(probe.result, world) if probe.result else
               f"--explain: the run ended before t = {probe.at:g} s or the UAV had parked")
     if args.json:
-        atomic.write_text(args.json, json.dumps(summary, indent=2) + "\n")
+        payload = summaries[0] if len(summaries) == 1 else {"world": world.name, "runs": summaries}
+        atomic.write_text(args.json, json.dumps(payload, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.plot:
+        from fepf_pymunk.plots import plot_trajectories
+        plot_trajectories([f for f, _ in flights], args.plot)
+        print(f"wrote {args.plot}")
+    if video is not None:
+        from fepf_pymunk.render.video import render_video
+        flight, controller = flights[0]
+        frames = render_video(flight, args.video, video, controller=controller)
+        print(f"wrote {args.video} ({frames} frames, {video.width} px wide, {video.fps} fps, x{video.speedup:g})")
     return 0
+
+
+def _video_settings(args, world):
+    """Check every video option before flying, so bad input never costs a flight."""
+    if args.video is None:
+        return None
+    from fepf_pymunk.render.video import VideoSettings
+    if Path(args.video).suffix.lower() != ".mp4":
+        raise InputError(args.video, "--video", "the video is H.264 MP4: name it *.mp4")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
+                                                    f"{', '.join(u.name for u in world.uavs)})")
+    try:
+        return VideoSettings(width=args.width, fps=args.fps, speedup=args.speedup, follow=args.follow,
+                             progress=not args.quiet)
+    except ValueError as exc:
+        raise InputError(args.video, "--video", str(exc)) from None
 
 
 def _cmd_explain(args) -> int:
@@ -130,6 +166,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", metavar="OUT.json", help="write the run summary as JSON")
     run.add_argument("--seed", type=int, default=0,
                      help="seed of the run's random generator, handed to the controller (default: 0)")
+    run.add_argument("--compare", metavar="C1,C2,...",
+                     help="fly several controllers on the same world (one table each, overlaid in --plot)")
+    run.add_argument("--plot", metavar="FILE.png", help="draw the trajectories (Figs. 7, 9, 10)")
+    run.add_argument("--video", metavar="FILE.mp4", help="render an H.264 MP4 of the (first) flight")
+    run.add_argument("--width", type=int, default=960, help="video width in pixels (default 960)")
+    run.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
+    run.add_argument("--speedup", type=float, default=4.0,
+                     help="simulated seconds per second of video (default 4)")
+    run.add_argument("--follow", metavar="UAV", help="in the video, follow one UAV and show its firing rules")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--explain", metavar="UAV@SECONDS",
                      help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
     run.set_defaults(func=_cmd_run)

@@ -55,3 +55,79 @@ def plot_memberships(genome, path, title: str = "FEPF membership functions") -> 
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+LINESTYLES = ("-", "--", "-.", ":")
+
+
+def _draw_obstacles(ax, world) -> None:
+    from matplotlib.patches import Circle, Polygon
+    for o in world.obstacles:
+        if o.kind == "circle":
+            ax.add_patch(Circle(o.center, o.radius, color="0.55", zorder=1))
+        else:
+            ax.add_patch(Polygon(o.outline(), closed=True, color="0.55", zorder=1))
+            ax.add_patch(Polygon(o.hull(), closed=True, fill=False, ls="--", lw=0.8, ec="0.25", zorder=1))
+
+
+def plot_trajectories(flights, path, title: str | None = None) -> None:
+    """Trajectories like the paper's Figs. 7, 9 and 10; several flights of one world (one
+    per controller) are overlaid, each with its total path length in the legend."""
+    world = flights[0].world
+    fig, ax = plt.subplots(figsize=(7.5, 7.5 * world.size[1] / world.size[0] + 0.4), constrained_layout=True)
+    _draw_obstacles(ax, world)
+    cmap = plt.get_cmap("tab10")
+    for n, flight in enumerate(flights):
+        style = LINESTYLES[n % len(LINESTYLES)]
+        for i, u in enumerate(world.uavs):
+            alive = np.flatnonzero(flight.active[:, i])
+            upto = min(len(flight.times) - 1, (alive[-1] + 1) if len(alive) else 0)
+            xy = flight.positions[:upto + 1, i]
+            label = u.name if len(flights) == 1 else None
+            ax.plot(xy[:, 0], xy[:, 1], style, color=cmap(i % 10), lw=1.6, label=label, zorder=3)
+        total = float(flight.path_length.sum())
+        contacts = len(flight.contacts)
+        ax.plot([], [], style, color="0.2",
+                label=f"{flight.controller}: {total:.1f} m" + (f", {contacts} contacts" if contacts else ""))
+    for i, u in enumerate(world.uavs):
+        ax.plot(*u.start, "o", color=cmap(i % 10), ms=5, zorder=4)
+        ax.plot(*u.goal, "*", color=cmap(i % 10), ms=11, mec="k", mew=0.5, zorder=4)
+        if len(flights) > 1:
+            ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set_xlim(0, world.size[0])
+    ax.set_ylim(0, world.size[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    ax.set_title(title or f"{world.name}: " + ", ".join(f.controller for f in flights))
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def plot_world(world, path) -> None:
+    """A picture of a world file: obstacles, hulls, starts, goals and straight lines."""
+    fig, ax = plt.subplots(figsize=(6.5, 6.5 * world.size[1] / world.size[0] + 0.4), constrained_layout=True)
+    _draw_obstacles(ax, world)
+    cmap = plt.get_cmap("tab10")
+    for i, u in enumerate(world.uavs):
+        c = cmap(i % 10)
+        ax.plot([u.start[0], u.goal[0]], [u.start[1], u.goal[1]], ":", color=c, lw=1)
+        ax.plot(*u.start, "o", color=c, ms=5)
+        ax.plot(*u.goal, "*", color=c, ms=11, mec="k", mew=0.5)
+        ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
+    for o in world.obstacles:
+        centre = o.center if o.kind == "circle" else o.hull().mean(axis=0)
+        ax.annotate(o.name, centre, ha="center", va="center", fontsize=7, color="white", zorder=5)
+    ax.set_xlim(0, world.size[0])
+    ax.set_ylim(0, world.size[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{world.name}: {len(world.uavs)} UAVs, {len(world.obstacles)} obstacles")
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

@@ -30,10 +30,12 @@ class Flight:
     controller: str
     times: np.ndarray          # (T+1,) [s]
     positions: np.ndarray      # (T+1, N, 2) [m]
+    velocities: np.ndarray     # (T+1, N, 2) [m/s]
     active: np.ndarray         # (T+1, N) bool: flying at that sample
     arrival_time: np.ndarray   # (N,) [s], NaN if it never arrived
     path_length: np.ndarray    # (N,) [m]
     min_separation: np.ndarray  # (N,) [m] smallest gap to any other UAV or obstacle
+    separation_log: np.ndarray  # (T+1,) [m] smallest gap of any UAV at each step (inf: nobody flying)
     contacts: list[Contact]
     exits: list[RegionExit]
     steps: int
@@ -126,12 +128,15 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
 
     times = np.zeros(max_steps + 1)
     positions = np.zeros((max_steps + 1, n, 2))
+    velocities = np.zeros((max_steps + 1, n, 2))
     active_log = np.zeros((max_steps + 1, n), dtype=bool)
     positions[0] = air.positions
     active_log[0] = air.active
     arrival = np.full(n, np.nan)
     path = np.zeros(n)
     min_sep = separations(air.positions, radii, air.active, world)
+    sep_log = np.full(max_steps + 1, np.inf)
+    sep_log[0] = min_sep.min()
     below = min_sep < threshold
     violations = below.astype(int)
     inside = np.ones(n, dtype=bool)
@@ -156,6 +161,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         now = air.positions
         path[flying] += np.linalg.norm(now[flying] - before[flying], axis=1)
         sep = separations(now, radii, flying, world)
+        sep_log[step] = sep.min()
         min_sep = np.minimum(min_sep, sep)
         now_below = sep < threshold
         violations += flying & now_below & ~below   # entries into the threshold
@@ -170,11 +176,14 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             air.park(int(i))
         times[step] = air.time
         positions[step] = now
+        velocities[step] = air.velocities
         active_log[step] = air.active
 
     return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
-                  times=times[:step + 1], positions=positions[:step + 1], active=active_log[:step + 1],
+                  times=times[:step + 1], positions=positions[:step + 1],
+                  velocities=velocities[:step + 1], active=active_log[:step + 1],
                   arrival_time=arrival, path_length=path,
+                  separation_log=sep_log[:step + 1],
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock,

@@ -126,24 +126,30 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
     return Interactions(i, j, kind, np.maximum(clearance, 0.0), toward, angdiff, sign)
 
 
-def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
-    """Swap the two obstacles of each blocking pair for their ellipse, for each UAV that
-    cannot pass the gap safely (gap < 2 (radius + threshold)) and is outside the ellipse."""
-    pos, r = obs.positions, obs.radii
+def blocking_users(obs: Observation, pair: BlockingPair, reach: float, threshold: float):
+    """UAVs for which ``pair`` counts as one ellipse: they cannot pass its gap safely
+    (gap < 2 (radius + threshold)), are outside the ellipse and have it within reach.
+    Returns their indices, clearances to the ellipse and its nearest points."""
+    r = obs.radii
     act = np.flatnonzero(obs.active)
+    cand = act[pair.gap < 2 * (r[act] + threshold)]
+    if not len(cand):
+        return cand, np.zeros(0), np.zeros((0, 2))
+    dist, near = pair.ellipse.nearest(obs.positions[cand])
+    use = (dist > r[cand]) & (dist - r[cand] < reach)
+    return cand[use], dist[use] - r[cand[use]], near[use]
+
+
+def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
+    """Swap the two obstacles of each blocking pair for their ellipse, for its users."""
     drop = np.zeros(len(i), dtype=bool)
     ei, ek, ed, ep = [], [], [], []
     for b, pair in enumerate(blocking):  # a handful of pairs per world, each vectorised over UAVs
-        cand = act[pair.gap < 2 * (r[act] + threshold)]
-        if not len(cand):
+        users, clearance, near = blocking_users(obs, pair, reach, threshold)
+        if not len(users):
             continue
-        dist, near = pair.ellipse.nearest(pos[cand])
-        use = (dist > r[cand]) & (dist - r[cand] < reach)
-        if not use.any():
-            continue
-        users = cand[use]
         drop |= np.isin(i, users) & ((k == pair.first) | (k == pair.second))
-        ei.append(users); ek.append(np.full(len(users), b)); ed.append(dist[use] - r[users]); ep.append(near[use])
+        ei.append(users); ek.append(np.full(len(users), b)); ed.append(clearance); ep.append(near)
     keep = ~drop
     extra = (np.concatenate(ei), np.concatenate(ek), np.concatenate(ed), np.concatenate(ep)) if ei else None
     return i[keep], k[keep], d[keep], point[keep], extra

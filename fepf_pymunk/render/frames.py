@@ -1,0 +1,240 @@
+"""Drawing one frame of a flight with pygame-ce on an offscreen Surface.
+
+No window and no ``pygame.init()``: only ``pygame.font.init()`` for the text. The static
+scene (region, grid, obstacles, hulls, goals) is drawn once and blitted each frame.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+import pygame  # noqa: E402
+
+from fepf_pymunk.controllers.base import Observation  # noqa: E402
+from fepf_pymunk.physics import UAV_MASS_KG  # noqa: E402
+from fepf_pymunk.render.viewport import Viewport  # noqa: E402
+from fepf_pymunk.simulation import Flight  # noqa: E402
+
+BACKGROUND = (250, 250, 247)
+REGION = (255, 255, 255)
+GRID = (232, 232, 228)
+OBSTACLE = (120, 124, 134)
+HULL = (60, 64, 74)
+ELLIPSE = (200, 40, 160)
+TEXT = (30, 30, 30)
+CONTACT = (220, 20, 20)
+PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+           (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+TRAIL_SECONDS = 20.0      # [s] how much trail stays visible
+TRAIL_SHADES = 6          # trail drawn in this many fading pieces
+ARROW_SECONDS = 1.5       # [s] a velocity arrow is the distance flown in this time
+CONTACT_FLASH_S = 1.5     # [s] a contact is marked this long
+GRID_M = 50.0             # [m]
+
+
+def colour(i: int) -> tuple[int, int, int]:
+    return PALETTE[i % len(PALETTE)]
+
+
+def _blend(c, towards, t: float):
+    return tuple(int(round(a + (b - a) * t)) for a, b in zip(c, towards))
+
+
+@dataclass
+class Scene:
+    """Everything that does not change during a flight, plus caches of per-step queries."""
+
+    flight: Flight
+    viewport: Viewport
+    controller: object | None = None
+    follow: int | None = None
+    _background: pygame.Surface | None = field(default=None, repr=False)
+    _static: dict = field(default_factory=dict, repr=False)   # fonts, outlines: kept for the whole render
+    _step: dict = field(default_factory=dict, repr=False)     # answers for the current control step only
+
+    def _once(self, key, make):
+        if key not in self._static:
+            self._static[key] = make()
+        return self._static[key]
+
+    def _per_step(self, key, k: int, make):
+        if self._step.get("k") != k:
+            self._step = {"k": k}
+        if key not in self._step:
+            self._step[key] = make()
+        return self._step[key]
+
+    @property
+    def separation_so_far(self) -> np.ndarray:
+        return self._once("sep", lambda: np.minimum.accumulate(self.flight.separation_log))
+
+    def font(self, size: int) -> pygame.font.Font:
+        def make():
+            pygame.font.init()  # the font module only, never pygame.init()
+            return pygame.font.Font(None, size)
+        return self._once(("font", size), make)
+
+    # ---- static layer ----------------------------------------------------------
+    def background(self) -> pygame.Surface:
+        if self._background is not None:
+            return self._background
+        vp, world = self.viewport, self.flight.world
+        surf = pygame.Surface(vp.pixels)
+        surf.fill(BACKGROUND)
+        (x0, y1), (x1, y0) = vp.to_px([0.0, 0.0]), vp.to_px(world.size)
+        pygame.draw.rect(surf, REGION, pygame.Rect(x0, y0, x1 - x0, y1 - y0))
+        for gx in np.arange(GRID_M, world.size[0], GRID_M):
+            pygame.draw.line(surf, GRID, vp.to_px([gx, 0.0]), vp.to_px([gx, world.size[1]]))
+        for gy in np.arange(GRID_M, world.size[1], GRID_M):
+            pygame.draw.line(surf, GRID, vp.to_px([0.0, gy]), vp.to_px([world.size[0], gy]))
+        pygame.draw.rect(surf, HULL, pygame.Rect(x0, y0, x1 - x0, y1 - y0), 1)
+        for o in world.obstacles:
+            if o.kind == "circle":
+                pygame.draw.circle(surf, OBSTACLE, vp.to_px(o.center), max(1.0, vp.length(o.radius)))
+            else:
+                pygame.draw.polygon(surf, OBSTACLE, vp.to_px(o.outline()).tolist())
+                pygame.draw.polygon(surf, HULL, vp.to_px(o.hull()).tolist(), 1)  # what the controller sees
+        for i, u in enumerate(world.uavs):
+            g = vp.to_px(u.goal)
+            r = max(3.0, vp.length(world.goal_tolerance))
+            pygame.draw.circle(surf, colour(i), g, r, 1)
+            pygame.draw.line(surf, colour(i), g - (r, 0), g + (r, 0))
+            pygame.draw.line(surf, colour(i), g - (0, r), g + (0, r))
+        self._background = surf
+        return surf
+
+    # ---- per-step queries (cached: several frames share a control step) ---------
+    def observation(self, k: int) -> Observation:
+        f, world = self.flight, self.flight.world
+        n = len(world.uavs)
+        return Observation(time=float(f.times[k]), dt=world.dt, positions=f.positions[k], velocities=f.velocities[k],
+                           radii=np.array([u.radius for u in world.uavs]), speeds=np.array([u.speed for u in world.uavs]),
+                           masses=np.full(n, UAV_MASS_KG), goals=np.array([u.goal for u in world.uavs], float),
+                           active=f.active[k], obstacles=world.obstacle_set, size=world.size)
+
+    def merged_ellipses(self, k: int) -> list:
+        """Outlines of the blocking ellipses some UAV steers by at step k."""
+        blocking = getattr(self.controller, "blocking", ())
+        if not blocking:
+            return []
+
+        def active():
+            from fepf_pymunk.controllers.fields import blocking_users
+            obs = self.observation(k)
+            reach, tau = self.controller.reach, self.controller.threshold
+            return [self._once(("ellipse", b), lambda: self.viewport.to_px(pair.ellipse.boundary(72)).tolist())
+                    for b, pair in enumerate(blocking) if len(blocking_users(obs, pair, reach, tau)[0])]
+        return self._per_step("merged", k, active)
+
+    def explanation(self, k: int) -> dict | None:
+        if self.follow is None or not hasattr(self.controller, "explain") or not self.flight.active[k, self.follow]:
+            return None
+        return self._per_step("explained", k, lambda: self.controller.explain(self.observation(k), self.follow))
+
+
+def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
+    """Draw the flight at time ``t`` [s] onto ``surf`` (positions interpolated between steps)."""
+    f, vp, world = scene.flight, scene.viewport, scene.flight.world
+    dt = world.dt
+    last = len(f.times) - 1
+    k = min(int(t / dt + 1e-9), last)
+    a = 0.0 if k >= last else min(1.0, max(0.0, t / dt - k))
+    k1 = min(k + 1, last)
+    pos = f.positions[k] * (1 - a) + f.positions[k1] * a
+    vel = f.velocities[k] * (1 - a) + f.velocities[k1] * a
+    flying = f.active[k]
+
+    surf.blit(scene.background(), (0, 0))
+    for ring in scene.merged_ellipses(k):
+        pygame.draw.polygon(surf, ELLIPSE, ring, 2)
+
+    # fading trails: the last TRAIL_SECONDS in TRAIL_SHADES pieces, older ones paler
+    span = int(TRAIL_SECONDS / dt)
+    first = max(0, k - span)
+    px = vp.to_px(f.positions[first:k + 1])
+    px = np.concatenate([px, vp.to_px(pos)[None]], axis=0)
+    bounds = np.linspace(0, len(px) - 1, TRAIL_SHADES + 1).astype(int)
+    for i in range(len(world.uavs)):
+        for s in range(TRAIL_SHADES):
+            lo, hi = bounds[s], bounds[s + 1]
+            if hi - lo < 1:
+                continue
+            shade = _blend(colour(i), REGION, 0.85 * (1 - (s + 1) / TRAIL_SHADES))
+            pygame.draw.lines(surf, shade, False, px[lo:hi + 1, i].tolist(), 2)
+
+    tau = f.threshold
+    for i, u in enumerate(world.uavs):
+        c = vp.to_px(pos[i])
+        if not flying[i]:
+            pygame.draw.circle(surf, _blend(colour(i), REGION, 0.5), c, max(2.0, vp.length(u.radius)))
+            continue
+        pygame.draw.circle(surf, _blend(colour(i), REGION, 0.55), c, max(3.0, vp.length(u.radius + tau)), 1)
+        pygame.draw.circle(surf, colour(i), c, max(2.0, vp.length(u.radius)))
+        tip = vp.to_px(pos[i] + vel[i] * ARROW_SECONDS)
+        if np.linalg.norm(tip - c) > 2:
+            pygame.draw.line(surf, colour(i), c, tip, 2)
+            ang = math.atan2(tip[1] - c[1], tip[0] - c[0])
+            head = [tip, tip - 6 * np.array([math.cos(ang - 0.45), math.sin(ang - 0.45)]),
+                    tip - 6 * np.array([math.cos(ang + 0.45), math.sin(ang + 0.45)])]
+            pygame.draw.polygon(surf, colour(i), [tuple(p) for p in head])
+        if i == scene.follow:
+            pygame.draw.circle(surf, TEXT, c, max(8.0, vp.length(u.radius + tau) + 4), 2)
+        label = scene._once(("label", i), lambda: scene.font(max(13, surf.get_width() // 70)).render(u.name, True,
+                                                                                                    colour(i)))
+        surf.blit(label, (c[0] + 6, c[1] + 4))
+
+    for contact in f.contacts:
+        if contact.time <= t < contact.time + CONTACT_FLASH_S:
+            kc = min(int(contact.time / dt), last)
+            pygame.draw.circle(surf, CONTACT, vp.to_px(f.positions[kc, contact.a_index]), 10, 2)
+
+    _hud(scene, surf, t, k)
+    expl = scene.explanation(k)
+    if expl is not None:
+        _rule_panel(scene, surf, expl)
+
+
+def _hud(scene: Scene, surf: pygame.Surface, t: float, k: int) -> None:
+    f = scene.flight
+    contacts = sum(1 for c in f.contacts if c.time <= t)
+    arrived = int(np.sum(f.arrival_time <= t + 1e-9))
+    font = scene.font(max(16, surf.get_width() // 48))
+    sep = scene.separation_so_far[k]
+    lines = [f"{f.world.name} | {f.controller} | t = {t:6.2f} s",
+             f"arrived {arrived}/{len(f.world.uavs)}   contacts {contacts}   tau = {f.threshold:.1f} m",
+             "min separation so far " + (f"{sep:.2f} m" if np.isfinite(sep) else "-")]
+    y = 4
+    for line in lines:
+        img = font.render(line, True, TEXT)
+        surf.blit(img, (scene.viewport.margin + 4, y + scene.viewport.margin))
+        y += img.get_height() + 1
+
+
+def _rule_panel(scene: Scene, surf: pygame.Surface, expl: dict) -> None:
+    """The followed UAV's firing rules: FIS-1's nine and the strongest obstacle's nine."""
+    font = scene.font(max(14, surf.get_width() // 64))
+    w = surf.get_width() // 2
+    rows = [(f"{scene.flight.world.uavs[expl['uav']].name}: GOALDIST {expl['GOALDIST']:.1f} m, "
+             f"VELDIFF {expl['VELDIFF']:.2f} m/s -> m_a {expl['m_a']:.2f}", None)]
+    rows += [(text.replace("the attractive magnitude", "m_a"), s) for text, s in expl["attractive_rules"] if s > 0]
+    if expl["obstacles"]:
+        top = max(expl["obstacles"], key=lambda o: o["m_r"])
+        rows.append((f"{top['obstacle']}: OBSDIST {top['OBSDIST']:.1f} m, "
+                     f"ANGDIFF {math.degrees(top['ANGDIFF']):.0f} deg -> m_r {top['m_r']:.2f}", None))
+        rows += [(text.replace("the repulsive magnitude", "m_r"), s) for text, s in top["rules"] if s > 0]
+    line_h = font.get_linesize()
+    panel = pygame.Surface((w, line_h * len(rows) + 8), pygame.SRCALPHA)
+    panel.fill((255, 255, 255, 215))
+    for n, (text, strength) in enumerate(rows):
+        y = 4 + n * line_h
+        if strength is not None:
+            pygame.draw.rect(panel, (90, 160, 230, 255), pygame.Rect(4, y + 2, int(60 * strength), line_h - 4))
+            panel.blit(font.render(f"{strength:.2f}  {text}", True, TEXT), (68, y))
+        else:
+            panel.blit(font.render(text, True, TEXT), (4, y))
+    surf.blit(panel, (surf.get_width() - w - scene.viewport.margin, scene.viewport.margin))

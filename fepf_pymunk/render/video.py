@@ -1,0 +1,95 @@
+"""Encode a flight as an H.264 MP4 (yuv420p, even frame sizes) with imageio-ffmpeg.
+
+Written to a temporary file beside the target and renamed at the end, so an interrupted
+render never leaves a broken MP4 behind.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import imageio_ffmpeg
+import numpy as np
+
+from fepf_pymunk import atomic
+from fepf_pymunk.progress import Progress
+from fepf_pymunk.render import frames
+from fepf_pymunk.render.viewport import Viewport
+from fepf_pymunk.simulation import Flight
+
+X264_PRESET = "ultrafast"  # encoding speed over file size (x264's fastest); any player opens the result
+X264_CRF = 23             # constant quality (lower is better)
+X264_THREADS = 1          # one encoder thread: on a 2-core machine the drawing needs the other core
+
+
+@dataclass(frozen=True)
+class VideoSettings:
+    width: int = 960            # [px]; the height follows the region's aspect ratio
+    fps: int = 30
+    speedup: float = 4.0        # simulated seconds per second of video
+    follow: str | None = None   # a UAV's name: highlight it and show its firing rules
+    progress: bool = True
+
+    def __post_init__(self):
+        if self.width < 16:
+            raise ValueError(f"width must be at least 16 px, got {self.width}")
+        if not 1 <= self.fps <= 240:
+            raise ValueError(f"fps must be in 1..240, got {self.fps}")
+        if not self.speedup > 0:
+            raise ValueError(f"speed-up must be > 0, got {self.speedup}")
+
+
+def frame_times(flight: Flight, settings: VideoSettings) -> np.ndarray:
+    """Simulated time of every frame: one per 1/fps of video, covering the whole flight."""
+    step = settings.speedup / settings.fps
+    return np.arange(int(math.floor(flight.sim_time / step + 1e-9)) + 1) * step
+
+
+def _raw_frames(surf):
+    """How to hand the Surface's pixels to ffmpeg without converting them in Python: its
+    own 32-bit layout when it is one ffmpeg knows (a plain memory copy), else RGB bytes."""
+    import sys
+
+    import pygame
+    layouts = {(16, 8, 0): "bgr0", (0, 8, 16): "rgb0"}  # channel shifts on a little-endian machine
+    shifts = tuple(surf.get_shifts()[:3])
+    if surf.get_bitsize() == 32 and sys.byteorder == "little" and shifts in layouts \
+            and surf.get_pitch() == 4 * surf.get_width():
+        return layouts[shifts], lambda: surf.get_buffer().raw
+    return "rgb24", lambda: pygame.image.tobytes(surf, "RGB")
+
+
+def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings(), controller=None) -> int:
+    """Render and encode; returns the number of frames written."""
+    import pygame
+
+    viewport = Viewport.fit(flight.world.size, settings.width)
+    follow = None
+    if settings.follow is not None:
+        names = [u.name for u in flight.world.uavs]
+        if settings.follow not in names:
+            raise ValueError(f"--follow: no UAV named {settings.follow!r} (choose from {', '.join(names)})")
+        follow = names.index(settings.follow)
+    scene = frames.Scene(flight, viewport, controller=controller, follow=follow)
+    times = frame_times(flight, settings)
+    surf = pygame.Surface(viewport.pixels)
+    pix_fmt, grab = _raw_frames(surf)
+    progress = Progress(len(times), f"render {path}", enabled=settings.progress)
+    with atomic.atomic_path(path) as tmp:
+        writer = imageio_ffmpeg.write_frames(str(tmp), viewport.pixels, fps=settings.fps, codec="libx264",
+                                             pix_fmt_in=pix_fmt, pix_fmt_out="yuv420p", quality=None,
+                                             macro_block_size=2,
+                                             output_params=["-preset", X264_PRESET, "-crf", str(X264_CRF),
+                                                            "-threads", str(X264_THREADS),
+                                                            "-movflags", "+faststart"])
+        writer.send(None)
+        try:
+            for n, t in enumerate(times):
+                frames.draw_frame(scene, surf, float(t))
+                writer.send(grab())
+                progress.update(n + 1)
+        finally:
+            writer.close()
+    progress.close()
+    return len(times)
