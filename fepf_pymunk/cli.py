@@ -154,6 +154,14 @@ def _cmd_generate(args) -> int:
     return 0
 
 
+def _cmd_picture(args) -> int:
+    from fepf_pymunk.plots import plot_world
+    from fepf_pymunk.world import load_world
+    plot_world(load_world(args.world), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m fepf_pymunk",
                                      description="Fly, check and measure UAV collision-avoidance worlds.")
@@ -198,6 +206,11 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--obstacles", type=int, default=6)
     gen.add_argument("-o", "--out", required=True, metavar="FILE.toml")
     gen.set_defaults(func=_cmd_generate)
+
+    pic = sub.add_parser("picture", help="draw a world file (obstacles, hulls, starts, goals) as a PNG")
+    pic.add_argument("world")
+    pic.add_argument("-o", "--out", required=True, metavar="FILE.png")
+    pic.set_defaults(func=_cmd_picture)
 
     val = sub.add_parser("validate", help="check world files without flying them")
     val.add_argument("files", nargs="+", metavar="FILE")

@@ -119,8 +119,13 @@ def plot_world(world, path) -> None:
         ax.plot(*u.goal, "*", color=c, ms=11, mec="k", mew=0.5)
         ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
     for o in world.obstacles:
-        centre = o.center if o.kind == "circle" else o.hull().mean(axis=0)
-        ax.annotate(o.name, centre, ha="center", va="center", fontsize=7, color="white", zorder=5)
+        if o.kind == "circle":
+            top = (o.center[0], o.center[1] + o.radius)
+        else:
+            hull = o.hull()
+            top = (hull[:, 0].mean(), hull[:, 1].max())
+        ax.annotate(o.name, top, textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
+                    fontsize=7, color="0.2", zorder=5)
     ax.set_xlim(0, world.size[0])
     ax.set_ylim(0, world.size[1])
     ax.set_aspect("equal")

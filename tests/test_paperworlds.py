@@ -1,0 +1,58 @@
+"""The paper's worlds: the files are what the builder writes, they validate, the situations
+they claim really arise, and FEPF flies each to completion."""
+
+import numpy as np
+import pytest
+
+from conftest import WORLDS
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.controllers.blocking import blocking_pairs
+from fepf_pymunk.paperworlds import shapes, training
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+from fepf_pymunk.worldfile import format_world
+
+
+@pytest.mark.parametrize("make", [training, shapes])
+def test_committed_files_are_the_builders_output(make):
+    world, header, notes = make()
+    assert (WORLDS / f"{world.name}.toml").read_text() == format_world(world, header, notes)
+
+
+@pytest.mark.parametrize("name", ["training", "shapes", "head-on"])
+def test_fepf_flies_each_paper_world_to_completion(name):
+    world = load_world(WORLDS / f"{name}.toml")
+    flight = fly(world, make_controller("fepf", world))
+    assert not np.isnan(flight.arrival_time).any()
+    assert flight.contacts == []
+
+
+def test_training_world_contains_every_situation():
+    world = load_world(WORLDS / "training.toml")
+    radii = [u.radius for u in world.uavs]
+    speeds = [u.speed for u in world.uavs]
+    assert all(0.2 <= r <= 0.6 for r in radii) and all(6.5 <= v <= 7.5 for v in speeds)
+    uav1 = world.uavs[0]
+    aligned = world.obstacles[0]
+    assert aligned.center[1] == uav1.start[1] == uav1.goal[1]  # exactly on the straight line
+    assert np.isclose(np.hypot(*(np.subtract(world.obstacles[1].center, uav1.goal))) - world.obstacles[1].radius, 3.0)
+    pairs = blocking_pairs(world, 2 * (min(radii) + 0.0))  # impassable for every UAV
+    assert [(p.first, p.second) for p in pairs] == [(2, 3)]
+    epf = fly(world, make_controller("epf", world))
+    assert np.isnan(epf.arrival_time[0]), "EPF: UAV1 fails at the GNRON goal (Fig. 5)"
+    hit = {c.a for c in epf.contacts} | {c.b for c in epf.contacts}
+    assert "UAV3" in hit, "EPF: UAV3 is pushed into the symmetric gap (Fig. 5)"
+    sep = fly(world, make_controller("fepf", world))
+    # UAV2 and UAV4 really interact: they come within the influence range of each other
+    gap = np.linalg.norm(sep.positions[:, 1] - sep.positions[:, 3], axis=1).min()
+    assert gap < 30.0
+
+
+def test_shapes_world_has_the_four_shapes_and_a_concave_u():
+    world = load_world(WORLDS / "shapes.toml")
+    assert [o.name for o in world.obstacles] == ["trapezoid", "u-shape", "parallelogram", "rectangle"]
+    u = world.obstacles[1]
+    assert len(u.outline()) == 8 and len(u.hull()) == 4
+    # UAV2's straight line enters the U's mouth: the true shape would trap it
+    direct = fly(world, make_controller("direct", world))
+    assert any(c.a == "UAV2" and c.b == "u-shape" for c in direct.contacts)

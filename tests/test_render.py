@@ -1,0 +1,108 @@
+"""Video and plots: decode the MP4 back and find the UAVs where the trajectory says they are."""
+
+import numpy as np
+import pytest
+
+from conftest import WORLDS, run_cli
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.render.frames import colour
+from fepf_pymunk.render.video import VideoSettings, frame_times, render_video
+from fepf_pymunk.render.viewport import Viewport
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+imageio = pytest.importorskip("imageio.v2")
+
+
+@pytest.fixture(scope="module")
+def flight():
+    world = load_world(WORLDS / "training.toml")
+    return fly(world, make_controller("fepf", world), max_time=12.0), make_controller("fepf", world)
+
+
+def decode(path):
+    reader = imageio.get_reader(str(path), format="FFMPEG")
+    frames = [np.asarray(f) for f in reader]
+    meta = reader.get_meta_data()
+    reader.close()
+    return frames, meta
+
+
+def test_viewport_is_the_only_conversion():
+    vp = Viewport.fit((300.0, 150.0), 961)
+    assert vp.pixels[0] % 2 == 0 and vp.pixels[1] % 2 == 0
+    assert np.allclose(vp.to_px([0.0, 0.0]), (vp.margin, vp.pixels[1] - vp.margin))
+    assert np.allclose(vp.to_px([300.0, 150.0]), (vp.pixels[0] - vp.margin, vp.margin), atol=1)
+
+
+def test_mp4_frames_size_and_uav_positions(flight, tmp_path):
+    flight, controller = flight
+    settings = VideoSettings(width=480, fps=10, speedup=3.0, progress=False)
+    out = tmp_path / "t.mp4"
+    n = render_video(flight, out, settings, controller=controller)
+    frames, meta = decode(out)
+    assert n == len(frame_times(flight, settings)) == len(frames)
+    assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
+    vp = Viewport.fit(flight.world.size, 480)
+    assert frames[0].shape == (vp.pixels[1], vp.pixels[0], 3)
+    # at a chosen frame, each UAV's colour is at its trajectory position and not at the mirror image
+    k = len(frames) // 2
+    t = frame_times(flight, settings)[k]
+    step = int(round(t / flight.world.dt))
+    for i in range(len(flight.world.uavs)):
+        x, y = np.round(vp.to_px(flight.positions[step, i])).astype(int)
+        patch = frames[k][y - 3:y + 4, x - 3:x + 4].reshape(-1, 3).astype(float)
+        dist = np.linalg.norm(patch - np.array(colour(i)), axis=1).min()
+        assert dist < 60, (i, dist)
+        mx, my = np.round(vp.to_px([flight.world.size[0] - flight.positions[step, i, 0],
+                                    flight.positions[step, i, 1]])).astype(int)
+        far = frames[k][my - 3:my + 4, mx - 3:mx + 4].reshape(-1, 3).astype(float)
+        assert np.linalg.norm(far - np.array(colour(i)), axis=1).min() > 60
+    assert not list(tmp_path.glob(".*"))  # the temporary was renamed away
+
+
+def test_interrupted_render_leaves_nothing(flight, tmp_path, monkeypatch):
+    flight, controller = flight
+    from fepf_pymunk.render import frames as frames_module
+    calls = {"n": 0}
+    real = frames_module.draw_frame
+
+    def failing(*args):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+        return real(*args)
+    monkeypatch.setattr(frames_module, "draw_frame", failing)
+    out = tmp_path / "broken.mp4"
+    with pytest.raises(KeyboardInterrupt):
+        render_video(flight, out, VideoSettings(width=320, fps=10, progress=False), controller=controller)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_follow_panel_changes_the_picture(flight, tmp_path):
+    flight, controller = flight
+    plain, followed = tmp_path / "a.mp4", tmp_path / "b.mp4"
+    render_video(flight, plain, VideoSettings(width=480, fps=5, speedup=6, progress=False), controller=controller)
+    render_video(flight, followed, VideoSettings(width=480, fps=5, speedup=6, follow="UAV1", progress=False),
+                 controller=controller)
+    a, _ = decode(plain)
+    b, _ = decode(followed)
+    assert len(a) == len(b)
+    top_right = (slice(0, 60), slice(240, 480))
+    assert np.abs(a[3][top_right].astype(int) - b[3][top_right].astype(int)).mean() > 3
+
+
+def test_video_and_plot_from_the_command_line(tmp_path):
+    video, plot = tmp_path / "h.mp4", tmp_path / "h.png"
+    proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "fepf", "--video", video, "--plot", plot,
+                   "--width", "320", "--fps", "10", "--speedup", "8")
+    assert proc.returncode == 0, proc.stderr
+    frames, _ = decode(video)
+    assert frames[0].shape[1] == 320
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    proc = run_cli("run", WORLDS / "head-on.toml", "--compare", "epf,fepf", "--plot", plot)
+    assert proc.returncode == 0 and proc.stdout.count("controller 'epf'") == 1
+    for bad, field in ((["--video", tmp_path / "x.avi"], "--video"), (["--video", video, "--fps", "0"], "--video"),
+                       (["--video", video, "--follow", "nobody"], "--follow")):
+        proc = run_cli("run", WORLDS / "head-on.toml", *bad)
+        assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
