@@ -67,7 +67,7 @@ class Ellipse:
             t = np.maximum(np.hypot(tx, ty), 1e-300)
             tx, ty = tx / t, ty / t
         near_local = np.stack([np.copysign(a * tx, q[..., 0]), np.copysign(b * ty, q[..., 1])], axis=-1)
-        dist = np.linalg.norm(q - near_local, axis=-1)
+        dist = np.hypot(q[..., 0] - near_local[..., 0], q[..., 1] - near_local[..., 1])
         inside = np.hypot(q[..., 0] / a, q[..., 1] / b) < 1.0
         return np.where(inside, -dist, dist), self.world(near_local)
 

@@ -54,49 +54,40 @@ class Partition:
                          [self.b, self.c, self.hi, self.hi]], dtype=float)
 
     def memberships(self, x: np.ndarray) -> np.ndarray:
-        """Crisp values (...) -> memberships (..., 3)."""
-        x = np.clip(np.asarray(x, dtype=float), self.lo, self.hi)
-        up1 = (x - self.a) / (self.b - self.a)
-        up2 = (x - self.b) / (self.c - self.b)
-        out = np.empty(x.shape + (TERMS,))
+        """Crisp values (...) -> memberships (..., 3). (minimum/maximum, not np.clip: on
+        the small batches of one control step np.clip's overhead dominates.)"""
+        x = np.minimum(np.maximum(np.asarray(x, dtype=float), self.lo), self.hi)
+        up1 = (x - self.a) * (1.0 / (self.b - self.a))
+        up2 = (x - self.b) * (1.0 / (self.c - self.b))
         low = 1.0 - up1
         if self.low_top > self.lo:
-            low = np.minimum(low, (x - self.lo) / (self.low_top - self.lo))
-        out[..., 0] = np.clip(low, 0.0, 1.0)
-        out[..., 1] = np.clip(np.minimum(up1, 1.0 - up2), 0.0, 1.0)
-        out[..., 2] = np.clip(up2, 0.0, 1.0)
-        return out
-
-
-def _clipped_trapezoid(p: np.ndarray, level: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Area and first moment of min(level, trap(p0, p1, p2, p3)); p (4,), level (B,)."""
-    x0 = p[0]
-    x1 = p[0] + level * (p[1] - p[0])
-    x2 = p[3] - level * (p[3] - p[2])
-    x3 = p[3]
-    area = 0.5 * level * ((x3 - x0) + (x2 - x1))
-    moment = level * ((x1 - x0) * (x0 + 2 * x1) / 6.0 + (x2 - x1) * (x1 + x2) / 2.0
-                      + (x3 - x2) * (2 * x2 + x3) / 6.0)
-    return area, moment
+            low = np.minimum(low, (x - self.lo) * (1.0 / (self.low_top - self.lo)))
+        out = np.stack([low, np.minimum(up1, 1.0 - up2), up2], axis=-1)
+        return np.minimum(np.maximum(out, 0.0), 1.0)
 
 
 def centroid(output: Partition, levels: np.ndarray) -> np.ndarray:
-    """Exact centroid of max_k min(levels[:, k], term_k) for each row of levels (B, 3)."""
+    """Exact centroid of max_k min(levels[:, k], term_k) for each row of levels (B, 3).
+
+    min(level, trap(p0, p1, p2, p3)) is the trapezoid with corners p0, p0 + level (p1 - p0),
+    p3 - level (p3 - p2), p3 and height ``level``; all three terms at once, (B, 3).
+    """
     levels = np.asarray(levels, dtype=float)
-    corners = output.corners()
-    area = np.zeros(levels.shape[:-1])
-    moment = np.zeros(levels.shape[:-1])
-    for k in range(TERMS):  # three terms: a fixed, tiny loop over whole-batch arrays
-        a_k, m_k = _clipped_trapezoid(corners[k], levels[..., k])
-        area += a_k
-        moment += m_k
+    p = output.corners()
+    x0, x3 = p[:, 0], p[:, 3]
+    x1 = x0 + levels * (p[:, 1] - p[:, 0])
+    x2 = x3 - levels * (p[:, 3] - p[:, 2])
+    area = (0.5 * levels * ((x3 - x0) + (x2 - x1))).sum(axis=-1)
+    moment = (levels * ((x1 - x0) * (x0 + 2 * x1) * (1 / 6) + (x2 - x1) * (x1 + x2) * 0.5
+                        + (x3 - x2) * (2 * x2 + x3) * (1 / 6))).sum(axis=-1)
     # subtract the double-counted overlap min(g_k, g_k+1) on each crossover interval [u, v]:
-    # a symmetric trapezoid of height min(level_k, level_k+1, 1/2)
-    for u, v, k in ((output.a, output.b, 0), (output.b, output.c, 1)):
-        h = np.minimum(np.minimum(levels[..., k], levels[..., k + 1]), 0.5)
-        a_o = h * (v - u) * (1.0 - h)
-        area -= a_o
-        moment -= a_o * 0.5 * (u + v)
+    # a symmetric trapezoid of height min(level_k, level_k+1, 1/2), centred on (u + v) / 2
+    h = np.minimum(np.minimum(levels[..., :-1], levels[..., 1:]), 0.5)        # (B, 2)
+    u = np.array([output.a, output.b])
+    v = np.array([output.b, output.c])
+    overlap = h * (v - u) * (1.0 - h)
+    area = area - overlap.sum(axis=-1)
+    moment = moment - (overlap * (0.5 * (u + v))).sum(axis=-1)
     fallback = 0.5 * (output.lo + output.hi)  # nothing fired: impossible on a partition
     return np.where(area > 1e-300, moment / np.where(area > 1e-300, area, 1.0), fallback)
 
@@ -115,8 +106,8 @@ class MamdaniFIS:
         if rules.shape != (TERMS, TERMS) or rules.min() < 0 or rules.max() >= TERMS:
             raise ValueError("rules must be a 3x3 table of output term indices 0, 1, 2")
         object.__setattr__(self, "rules", rules)
-        # masks[k] selects the rules (flattened row-major) whose consequent is term k
-        object.__setattr__(self, "_masks", np.stack([rules.ravel() == k for k in range(TERMS)]))
+        # onehot[r, k] = 1 when rule r (flattened row-major) concludes output term k
+        object.__setattr__(self, "_masks", (rules.ravel()[:, None] == np.arange(TERMS)).astype(float))
 
     def fire(self, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
         """Firing strength of each rule: (B, 9); rule r = 3 * (input-1 term) + (input-2 term)."""
@@ -125,12 +116,8 @@ class MamdaniFIS:
         return np.minimum(m1[..., :, None], m2[..., None, :]).reshape(m1.shape[:-1] + (TERMS * TERMS,))
 
     def cut_levels(self, strengths: np.ndarray) -> np.ndarray:
-        """Aggregate rule strengths into one clip level per output term: (B, 3)."""
-        out = np.zeros(strengths.shape[:-1] + (TERMS,))
-        for k in range(TERMS):
-            if self._masks[k].any():
-                out[..., k] = strengths[..., self._masks[k]].max(axis=-1)
-        return out
+        """Aggregate rule strengths into one clip level per output term (max): (B, 3)."""
+        return np.max(strengths[..., :, None] * self._masks, axis=-2)
 
     def __call__(self, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
         """Crisp output for each input pair: (B,)."""

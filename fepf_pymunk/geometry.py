@@ -15,6 +15,11 @@ from scipy.spatial import ConvexHull, QhullError
 EPS = 1e-9  # [m] coordinates closer than this are the same point
 
 
+def norm2(v: np.ndarray) -> np.ndarray:
+    """Length of 2-D vectors along the last axis (hypot: faster than linalg.norm on small arrays)."""
+    return np.hypot(v[..., 0], v[..., 1])
+
+
 def signed_area(poly: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise vertices."""
     x, y = poly[:, 0], poly[:, 1]
@@ -133,7 +138,7 @@ def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[
     t = np.einsum("...i,...i->...", ap, ab) / np.where(denom > 0, denom, 1.0)
     t = np.clip(t, 0.0, 1.0)
     nearest = a + t[..., None] * ab
-    return np.linalg.norm(points - nearest, axis=-1), nearest
+    return norm2(points - nearest), nearest
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,9 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from fepf_pymunk.geometry import PolygonBatch
+from fepf_pymunk.geometry import PolygonBatch, norm2
 
 if TYPE_CHECKING:
     from fepf_pymunk.world import ObstacleSpec
@@ -58,6 +59,11 @@ class ObstacleSet:
         return len(self.names)
 
     @cached_property
+    def bound_tree(self) -> cKDTree:
+        """k-d tree of the enclosing circles' centres (static, so built once)."""
+        return cKDTree(self.bound_center.reshape(-1, 2))
+
+    @cached_property
     def _rows(self) -> tuple[np.ndarray, np.ndarray]:
         """For each obstacle, its row among the circles and among the polygons (-1 if not)."""
         circle_row = np.full(len(self), -1)
@@ -80,7 +86,7 @@ class ObstacleSet:
             r = circle_row[obstacle[is_circle]]
             center, radius = self.circle_center[r], self.circle_radius[r]
             rel = points[is_circle] - center
-            norm = np.linalg.norm(rel, axis=1)
+            norm = norm2(rel)
             unit = np.where(norm[:, None] > 0, rel / np.where(norm > 0, norm, 1.0)[:, None], (1.0, 0.0))
             dist[is_circle] = norm - radius
             near[is_circle] = center + radius[:, None] * unit

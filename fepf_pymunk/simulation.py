@@ -10,6 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Controller, Observation
+from fepf_pymunk.geometry import norm2
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
@@ -73,12 +74,17 @@ def separations(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
 
 
 NEAREST_CANDIDATES = 6  # centres each UAV is checked against before any fallback
+DENSE_PAIRS = 256       # up to this many pairs, comparing everything is cheaper than a k-d tree
 
 
 def _nearest_uav_gap(p: np.ndarray, r: np.ndarray) -> np.ndarray:
     n = len(p)
     if n < 2:
         return np.full(n, np.inf)
+    if n * n <= DENSE_PAIRS:
+        gap = norm2(p[:, None] - p[None]) - r[:, None] - r[None]
+        np.fill_diagonal(gap, np.inf)
+        return gap.min(axis=1)
     k = min(n, NEAREST_CANDIDATES + 1)
     d, j = cKDTree(p).query(p, k=k)
     d, j = d[:, 1:], j[:, 1:]  # the first hit is the UAV itself
@@ -94,8 +100,10 @@ def _nearest_uav_gap(p: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray:
     n, m = len(p), len(obstacles)
+    if n * m <= DENSE_PAIRS:
+        return obstacles.clearance(p, r).min(axis=1)
     k = min(m, NEAREST_CANDIDATES)
-    d, kk = cKDTree(obstacles.bound_center).query(p, k=k)
+    d, kk = obstacles.bound_tree.query(p, k=k)
     d, kk = d.reshape(n, k), kk.reshape(n, k)
     surf, _ = obstacles.surface_pairs(np.repeat(p, k, axis=0), kk.ravel(), hull=False)
     best = (surf.reshape(n, k) - r[:, None]).min(axis=1)
@@ -159,7 +167,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         clock["physics"] += t2 - t1
         step += 1
         now = air.positions
-        path[flying] += np.linalg.norm(now[flying] - before[flying], axis=1)
+        path[flying] += norm2(now[flying] - before[flying])
         sep = separations(now, radii, flying, world)
         sep_log[step] = sep.min()
         min_sep = np.minimum(min_sep, sep)
@@ -170,7 +178,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         for i in np.flatnonzero(flying & inside & ~in_region):
             exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
         inside = np.where(flying, in_region, inside)
-        arrived = flying & (np.linalg.norm(now - goals, axis=1) <= world.goal_tolerance)
+        arrived = flying & (norm2(now - goals) <= world.goal_tolerance)
         for i in np.flatnonzero(arrived):
             arrival[i] = air.time
             air.park(int(i))

@@ -11,6 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
+from fepf_pymunk.geometry import norm2
 from fepf_pymunk.obstacles import ObstacleSet
 
 RESPONSE_TIME_S = 0.2   # [s] time constant of the velocity-tracking autopilot
@@ -45,12 +46,12 @@ def steer_force(v_desired: np.ndarray, obs: Observation,
                 response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL) -> np.ndarray:
     """Force that drives each velocity toward ``v_desired`` (a first-order autopilot)."""
     accel = (v_desired - obs.velocities) / response_time
-    norm = np.linalg.norm(accel, axis=1, keepdims=True)
-    accel = accel * np.minimum(1.0, max_accel / np.maximum(norm, 1e-12))
+    norm = norm2(accel)
+    accel = accel * np.minimum(1.0, max_accel / np.maximum(norm, 1e-12))[:, None]
     return obs.masses[:, None] * accel
 
 
 def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Row-wise unit vectors and norms; a zero row stays zero."""
-    norm = np.linalg.norm(v, axis=-1)
+    norm = norm2(v)
     return v / np.where(norm > 0, norm, 1.0)[..., None], norm

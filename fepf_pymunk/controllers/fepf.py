@@ -15,6 +15,7 @@ from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
 from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
                                             find_interactions, total_field)
 from fepf_pymunk.fuzzy import MamdaniFIS
+from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
 from fepf_pymunk.params import FepfParams
 from fepf_pymunk.world import WorldSpec
@@ -23,8 +24,8 @@ from fepf_pymunk.world import WorldSpec
 def fis_inputs_attractive(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
     """GOALDIST = centre-to-goal distance minus the UAV's radius; VELDIFF = the speed of
     the UAV relative to its (static) goal."""
-    goal = np.maximum(np.linalg.norm(obs.goals - obs.positions, axis=1) - obs.radii, 0.0)
-    return goal, np.linalg.norm(obs.velocities, axis=1)
+    goal = np.maximum(norm2(obs.goals - obs.positions) - obs.radii, 0.0)
+    return goal, norm2(obs.velocities)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Observation, steer_force, unit
 from fepf_pymunk.controllers.blocking import BlockingPair
+from fepf_pymunk.geometry import norm2
 
 ALPHA = math.pi / 4       # [rad] EPF rotation angle (Algorithm 1)
 STILL_MPS = 1e-3          # [m/s] below this speed a UAV's heading is its goal direction
@@ -74,15 +75,14 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
         if len(pairs):
             i, j = act[pairs[:, 0]], act[pairs[:, 1]]
             i, j = np.concatenate([i, j]), np.concatenate([j, i])
-            d = np.linalg.norm(pos[j] - pos[i], axis=1) - r[i] - r[j]
+            d = norm2(pos[j] - pos[i]) - r[i] - r[j]
             keep = d < reach
             parts_i.append(i[keep]); parts_j.append(j[keep]); parts_k.append(np.full(keep.sum(), KIND_UAV))
             parts_d.append(d[keep]); parts_p.append(pos[j[keep]])
     # UAV-static: enclosing circles within reach, then the exact hull distance
     obstacles = obs.obstacles
     if len(act) and len(obstacles):
-        otree = cKDTree(obstacles.bound_center)
-        sdm = tree.sparse_distance_matrix(otree, reach + r_max + float(obstacles.bound_radius.max()),
+        sdm = tree.sparse_distance_matrix(obstacles.bound_tree, reach + r_max + float(obstacles.bound_radius.max()),
                                           output_type="ndarray")
         if len(sdm):
             i, k = act[sdm["i"]], sdm["j"].astype(int)
@@ -133,6 +133,10 @@ def blocking_users(obs: Observation, pair: BlockingPair, reach: float, threshold
     r = obs.radii
     act = np.flatnonzero(obs.active)
     cand = act[pair.gap < 2 * (r[act] + threshold)]
+    if len(cand):  # cheap reject: farther from the centre than the semi-major axis plus reach
+        e = pair.ellipse
+        off = norm2(obs.positions[cand] - e.center)
+        cand = cand[off - e.semi_major - r[cand] < reach]
     if not len(cand):
         return cand, np.zeros(0), np.zeros((0, 2))
     dist, near = pair.ellipse.nearest(obs.positions[cand])

@@ -8,6 +8,7 @@ import numpy as np
 
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair
+from fepf_pymunk.geometry import norm2
 from fepf_pymunk.controllers.fields import field_to_force, find_interactions, total_field
 
 K_ATTRACTIVE = 1.0        # k_a: with n_a = 1 the attraction is 1, i.e. full speed
@@ -34,7 +35,7 @@ class PotentialField:
 
     def attractive(self, obs: Observation) -> np.ndarray:
         """|f_a| = k_a n_a d^(n_a - 1), Eq. (3)."""
-        d = np.maximum(np.linalg.norm(obs.goals - obs.positions, axis=1), MIN_DISTANCE_M)
+        d = np.maximum(norm2(obs.goals - obs.positions), MIN_DISTANCE_M)
         return self.k_a * self.n_a * d ** (self.n_a - 1.0)
 
     def repulsive(self, clearance: np.ndarray) -> np.ndarray:
