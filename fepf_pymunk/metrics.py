@@ -48,6 +48,7 @@ def summarize(flight: Flight) -> dict:
         "threshold_violations": int(flight.threshold_violations.sum()),
         "out_of_region": len(flight.exits),
         "wall_seconds": _num(flight.wall_seconds),
+        "gave_up": flight.gave_up,
         "uavs": uavs,
         "contacts": [{"time_s": _num(c.time), "a": c.a, "b": c.b} for c in flight.contacts],
         "exits": [{"time_s": _num(e.time), "uav": e.uav} for e in flight.exits],

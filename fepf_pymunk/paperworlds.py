@@ -41,7 +41,7 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
         ObstacleSpec("east-tower", "circle", center=(210.0, 155.0), radius=8.0),
         ObstacleSpec("depot", "polygon", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
     )
-    world = WorldSpec("training", (300.0, 300.0), 0.05, 90.0, 1.0, uavs, obstacles)  # FEPF needs ~45 s
+    world = WorldSpec("training", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)  # FEPF needs ~45 s
     header = f"""The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation in one world.
 Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {TRAINING_SEED}
 in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""

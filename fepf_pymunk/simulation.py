@@ -16,6 +16,9 @@ from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
 
 
+PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
+
+
 @dataclass(frozen=True)
 class RegionExit:
     time: float   # [s]
@@ -43,6 +46,7 @@ class Flight:
     wall_seconds: float
     threshold: float = 0.0     # tau [m]
     threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
+    gave_up: bool = False      # ended early by give_up_after
     seed: int | None = None
     clock: dict = field(default_factory=dict)  # wall seconds in "controller" and "physics" (pymunk)
     extra: dict = field(default_factory=dict)
@@ -115,11 +119,16 @@ def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray
 
 
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
-        max_time: float | None = None, threshold: float | None = None) -> Flight:
+        max_time: float | None = None, threshold: float | None = None,
+        give_up_after: float | None = None) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
     default the controller's own, else tau1 of the paper's uncertainties.
+    ``give_up_after`` [s]: end the flight early when every flying UAV is either stuck (it
+    has not come ``PROGRESS_M`` closer to its goal than ever before for that long:
+    circling, trapped) or can no longer arrive in time even flying straight at its speed
+    limit; the flight then ends there with those UAVs not arrived.
     """
     if threshold is None:
         threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
@@ -151,6 +160,9 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     exits: list[RegionExit] = []
 
     clock = {"controller": 0.0, "physics": 0.0}
+    closest = norm2(air.positions - goals)        # best goal distance so far [m]
+    last_progress = np.zeros(n)                    # when each UAV last beat it by PROGRESS_M [s]
+    gave_up = False
     step = 0
     while step < max_steps and air.active.any():
         t0 = _time.perf_counter()
@@ -182,10 +194,20 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         for i in np.flatnonzero(arrived):
             arrival[i] = air.time
             air.park(int(i))
+        dist = norm2(now - goals)
+        better = dist < closest - PROGRESS_M
+        closest = np.where(better, dist, closest)
+        last_progress = np.where(better, air.time, last_progress)
+        if give_up_after is not None and air.active.any():
+            stuck = air.time - last_progress > give_up_after
+            late = dist - world.goal_tolerance > speeds * (limit - air.time)
+            gave_up = bool((stuck | late)[air.active].all())
         times[step] = air.time
         positions[step] = now
         velocities[step] = air.velocities
         active_log[step] = air.active
+        if gave_up:
+            break
 
     return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
                   times=times[:step + 1], positions=positions[:step + 1],
@@ -195,4 +217,4 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock,
-                  threshold=float(threshold), threshold_violations=violations)
+                  threshold=float(threshold), threshold_violations=violations, gave_up=gave_up)

@@ -18,6 +18,7 @@ from fepf_pymunk.controllers.blocking import BlockingPair
 from fepf_pymunk.geometry import norm2
 
 ALPHA = math.pi / 4       # [rad] EPF rotation angle (Algorithm 1)
+DENSE_PAIRS = 256         # with fewer candidate pairs than this, skip the k-d trees and check them all
 STILL_MPS = 1e-3          # [m/s] below this speed a UAV's heading is its goal direction
 KIND_UAV, KIND_STATIC, KIND_MERGED = 0, 1, 2
 
@@ -66,12 +67,18 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
     heading, speed = headings(obs)
     r = obs.radii
     r_max = float(r[act].max()) if len(act) else 0.0
-    tree = cKDTree(pos[act]) if len(act) else None
+    obstacles = obs.obstacles
+    small = len(act) * max(len(act), len(obstacles)) <= DENSE_PAIRS
+    tree = cKDTree(pos[act]) if len(act) and not small else None
 
     parts_i, parts_j, parts_k, parts_d, parts_p = [], [], [], [], []
     # UAV-UAV: centre distance below reach + both radii, both directions
     if len(act) > 1:
-        pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
+        if small:  # a few UAVs: every pair, no tree
+            a, b = np.triu_indices(len(act), k=1)
+            pairs = np.stack([a, b], axis=1)
+        else:
+            pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
         if len(pairs):
             i, j = act[pairs[:, 0]], act[pairs[:, 1]]
             i, j = np.concatenate([i, j]), np.concatenate([j, i])
@@ -80,13 +87,16 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
             parts_i.append(i[keep]); parts_j.append(j[keep]); parts_k.append(np.full(keep.sum(), KIND_UAV))
             parts_d.append(d[keep]); parts_p.append(pos[j[keep]])
     # UAV-static: enclosing circles within reach, then the exact hull distance
-    obstacles = obs.obstacles
     if len(act) and len(obstacles):
-        sdm = tree.sparse_distance_matrix(obstacles.bound_tree, reach + r_max + float(obstacles.bound_radius.max()),
-                                          output_type="ndarray")
-        if len(sdm):
-            i, k = act[sdm["i"]], sdm["j"].astype(int)
-            near = sdm["v"] - obstacles.bound_radius[k] - r[i] < reach
+        if small:
+            i, k = np.repeat(act, len(obstacles)), np.tile(np.arange(len(obstacles)), len(act))
+            centre_gap = norm2(pos[i] - obstacles.bound_center[k])
+        else:
+            sdm = tree.sparse_distance_matrix(obstacles.bound_tree,
+                                              reach + r_max + float(obstacles.bound_radius.max()), output_type="ndarray")
+            i, k, centre_gap = act[sdm["i"]], sdm["j"].astype(int), sdm["v"]
+        if len(i):
+            near = centre_gap - obstacles.bound_radius[k] - r[i] < reach
             i, k = i[near], k[near]
             surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
             d = surf - r[i]

@@ -1,0 +1,169 @@
+"""The GA harness on a tiny schedule: operators, determinism across executors, kill and
+resume, failures, the output file, and the Dask path."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, check_genome
+from fepf_pymunk.params import load_params
+from fepf_pymunk.world import load_world
+from tuning import fitness as fitness_module
+from tuning.executors import ProcessMap, SerialMap
+from tuning.fitness import Penalties, bound, evaluate, score_flight
+from tuning.ga import GASettings, mutate, next_generation, random_genome, run, single_point
+
+TINY = Path(__file__).parent / "worlds" / "ga-tiny.toml"
+SETTINGS = GASettings(population=5, generations=3)
+
+
+def test_operators_keep_bounds_and_integers():
+    rng = np.random.default_rng(0)
+    pop = np.array([random_genome(rng) for _ in range(8)])
+    for _ in range(200):
+        a, b = pop[rng.integers(8)], pop[rng.integers(8)]
+        for child in (*single_point(a, b, rng), mutate(a, 1.0, rng)):
+            check_genome(child)  # raises on any gene out of bounds or non-integral
+    fit = rng.random(8)
+    nxt = next_generation(pop, fit, GASettings(population=8), rng)
+    assert nxt.shape == pop.shape
+    assert (nxt >= LOWER).all() and (nxt <= UPPER).all() and (nxt[:, IS_INTEGER] == np.round(nxt[:, IS_INTEGER])).all()
+    assert np.array_equal(nxt[0], pop[np.argmin(fit)])  # the elite survives unchanged
+
+
+def test_single_point_crossover_swaps_tails():
+    a, b = np.full(25, 1.0), np.full(25, 2.0)
+    c, d = single_point(a, b, np.random.default_rng(3))
+    cut = int(np.argmax(c != 1.0))
+    assert 1 <= cut <= 24 and (c[:cut] == 1).all() and (c[cut:] == 2).all() and (d[:cut] == 2).all()
+
+
+def test_penalised_runs_are_worse_than_clean_ones():
+    world = load_world(TINY)
+    rng = np.random.default_rng(5)
+    scores = [score_flight(world, random_genome(rng), 2.0, Penalties()) for _ in range(6)]
+    clean = [s.fitness for s in scores if not (s.uav_contacts or s.obstacle_contacts or s.exits
+                                                or s.threshold_violations or s.not_arrived)]
+    dirty = [s.fitness for s in scores if s.fitness not in clean]
+    assert all(c <= bound(world) for c in clean)
+    assert all(d >= bound(world) for d in dirty)
+    with pytest.raises(ValueError):
+        Penalties(threshold=0.5)
+
+
+def _strip(logbook):
+    return [{k: v for k, v in row.items() if k != "seconds"} for row in logbook]
+
+
+def test_same_result_whatever_the_executor():
+    worlds = [load_world(TINY)]
+    serial = run(worlds, 2.0, 11, SETTINGS, mapper=SerialMap())
+    pool = ProcessMap(2)
+    try:
+        parallel = run(worlds, 2.0, 11, SETTINGS, mapper=pool)
+    finally:
+        pool.close()
+    assert np.array_equal(serial.best_genome, parallel.best_genome)
+    assert _strip(serial.logbook) == _strip(parallel.logbook)
+    other = run(worlds, 2.0, 12, SETTINGS, mapper=SerialMap())
+    assert not np.array_equal(serial.best_genome, other.best_genome)
+
+
+def test_failing_evaluation_is_penalised_not_fatal(monkeypatch):
+    real = fitness_module.score_flight
+
+    def flaky(world, genome, threshold_m, penalties):
+        if genome[0] > 35.0:
+            raise RuntimeError("simulated failure")
+        if genome[1] > 40.0:
+            return fitness_module.Score(float("nan"), float("nan"))
+        return real(world, genome, threshold_m, penalties)
+    monkeypatch.setattr(fitness_module, "score_flight", flaky)
+    worlds = [load_world(TINY)]
+    state = run(worlds, 2.0, 3, GASettings(population=6, generations=2), mapper=SerialMap())
+    assert state.errors and any("simulated failure" in e["error"] for e in state.errors)
+    assert any("fitness is nan" in e["error"] for e in state.errors)
+    worst = fitness_module.FAILURE_BOUNDS * bound(worlds[0])
+    assert max(r["worst"] for r in state.logbook) == worst
+    assert np.isfinite(state.best_fitness) and state.best_fitness < worst
+    assert evaluate((np.full(25, np.nan), worlds, 2.0, Penalties())).error
+
+
+def ga_command(out, *extra):
+    return [sys.executable, "-m", "tuning.ga", "--world", str(TINY), "--seed", "4", "--population", "5",
+            "--generations", "4", "--workers", "1", "--quiet", "--out", str(out), *map(str, extra)]
+
+
+def test_kill_and_resume_equals_uninterrupted(tmp_path):
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
+    whole = tmp_path / "whole.toml"
+    subprocess.run(ga_command(whole), check=True, cwd=ROOT, env=env, timeout=600)
+    cut = tmp_path / "cut.toml"
+    checkpoint = tmp_path / "cut.checkpoint.json"
+    proc = subprocess.Popen(ga_command(cut, "--checkpoint", checkpoint), cwd=ROOT, env=env)
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill it mid-run, after at least one generation was saved
+        if checkpoint.exists() and json.loads(checkpoint.read_text())["generation"] >= 1:
+            break
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not cut.exists(), "killed before it finished"
+    done = subprocess.run(ga_command(cut, "--checkpoint", checkpoint, "--resume"), cwd=ROOT, env=env, timeout=600,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert np.array_equal(load_params(whole).genome, load_params(cut).genome)
+    def rows(p):
+        with open(p.with_suffix(".log.csv")) as f:
+            return [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
+    assert rows(whole) == rows(cut)
+    # a checkpoint from another run is refused, in one line
+    bad = subprocess.run(ga_command(cut, "--checkpoint", checkpoint, "--resume", "--mutation", "0.3"), cwd=ROOT,
+                         env=env, capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "different run" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_output_file_flies_with_run_params(tmp_path):
+    out = tmp_path / "tuned.toml"
+    proc = subprocess.run(ga_command(out, "--generations", "2"), cwd=ROOT, capture_output=True, text=True,
+                          timeout=600, env=dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg"))
+    assert proc.returncode == 0, proc.stderr
+    params = load_params(out)
+    for key in ("worlds", "threshold", "seed", "generations", "best_fitness", "date", "version"):
+        assert key in params.provenance
+    assert out.with_suffix(".log.csv").exists() and out.with_suffix(".convergence.png").exists()
+    flown = run_cli("run", TINY, "--controller", "fepf", "--params", out)
+    assert flown.returncode == 0, flown.stderr
+
+
+def test_bad_ga_options(tmp_path):
+    for extra, field in ((["--threshold", "tau9"], "--threshold"), (["--crossover", "1.5"], "options"),
+                         (["--penalty-threshold", "0.1"], "options"), (["--workers", "0"], "--workers")):
+        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_dask_local_cluster_gives_the_same_result():
+    distributed = pytest.importorskip("distributed")
+    from tuning.executors import DaskMap
+    worlds = [load_world(TINY)]
+    serial = run(worlds, 2.0, 11, SETTINGS, mapper=SerialMap())
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        mapper = DaskMap(cluster.scheduler_address)
+        try:
+            remote = run(worlds, 2.0, 11, SETTINGS, mapper=mapper)
+        finally:
+            mapper.close()
+    assert np.array_equal(serial.best_genome, remote.best_genome)
+    assert _strip(serial.logbook) == _strip(remote.logbook)

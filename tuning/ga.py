@@ -1,0 +1,326 @@
+"""The genetic algorithm of Sec. 3.3 / Table IV, tuning the 25-gene FEPF genome.
+
+    python -m tuning.ga --world worlds/training.toml --threshold tau1 --seed 1 \\
+        --out tuning/results/fepf1.toml [--workers 2] [--checkpoint FILE] [--resume]
+
+Generation 0 is the random initial population; each later generation keeps the elite
+(elitism ratio), then fills up with children: two parents by tournament, single-point
+crossover with probability p_c, and each gene mutated with probability p_m (a real gene
+by a Gaussian step of a tenth of its range, clipped to its bounds; an integer gene by a
+fresh draw from {1, 2, 3}). Every random draw comes from one numpy Generator seeded by
+--seed and lives in this process; evaluations are pure functions of the genome, so the
+result is the same whatever --workers or executor evaluates them, and a run resumed from
+its checkpoint ends exactly where an uninterrupted one does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fepf_pymunk import __version__, atomic
+from fepf_pymunk.errors import InputError
+from fepf_pymunk.genome import IS_INTEGER, LOWER, N_GENES, UPPER, check_genome
+from fepf_pymunk.params import format_params, load_params
+from fepf_pymunk.progress import Progress
+from fepf_pymunk.thresholds import Uncertainty
+from fepf_pymunk.world import load_world
+from tuning.executors import make_map
+from tuning.fitness import Penalties, Score, evaluate
+from tuning.logbook import plot_convergence, write_csv
+
+REAL_MUTATION_SCALE = 0.1  # a real gene's mutation step: this share of its range (standard deviation)
+EXIT_BAD_INPUT = 2
+
+
+@dataclass(frozen=True)
+class GASettings:
+    """Table IV, with the paper's values as defaults."""
+
+    population: int = 16
+    tournament: int = 4
+    crossover: float = 0.8
+    mutation: float = 0.2
+    elitism: float = 0.2
+    generations: int = 100
+    stall: int = 50
+
+    def __post_init__(self):
+        if self.population < 2:
+            raise ValueError("population must be at least 2")
+        if not 1 <= self.tournament <= self.population:
+            raise ValueError("tournament size must be between 1 and the population")
+        for name in ("crossover", "mutation", "elitism"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1]")
+        if self.generations < 1 or self.stall < 1:
+            raise ValueError("generations and stall must be at least 1")
+
+    @property
+    def elite(self) -> int:
+        return min(self.population, int(math.floor(self.elitism * self.population + 1e-9)))
+
+
+# --- operators (pure functions of their inputs and the generator) ------------------------
+def random_genome(rng: np.random.Generator) -> np.ndarray:
+    g = LOWER + (UPPER - LOWER) * rng.random(N_GENES)
+    g[IS_INTEGER] = rng.integers(1, 4, int(IS_INTEGER.sum()))
+    return g
+
+
+def tournament(fitness: np.ndarray, size: int, rng: np.random.Generator) -> int:
+    entrants = rng.choice(len(fitness), size=size, replace=False)
+    return int(entrants[np.argmin(fitness[entrants])])
+
+
+def single_point(a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    cut = int(rng.integers(1, N_GENES))
+    return np.concatenate([a[:cut], b[cut:]]), np.concatenate([b[:cut], a[cut:]])
+
+
+def mutate(g: np.ndarray, p: float, rng: np.random.Generator) -> np.ndarray:
+    g = g.copy()
+    hit = rng.random(N_GENES) < p
+    steps = rng.normal(0.0, REAL_MUTATION_SCALE, N_GENES) * (UPPER - LOWER)
+    draws = rng.integers(1, 4, N_GENES)
+    real = hit & ~IS_INTEGER
+    g[real] = np.clip(g[real] + steps[real], LOWER[real], UPPER[real])
+    ints = hit & IS_INTEGER
+    g[ints] = draws[ints]
+    return g
+
+
+def next_generation(pop: np.ndarray, fitness: np.ndarray, s: GASettings, rng: np.random.Generator) -> np.ndarray:
+    order = np.argsort(fitness, kind="stable")
+    children = [pop[i].copy() for i in order[:s.elite]]
+    while len(children) < s.population:
+        a = pop[tournament(fitness, s.tournament, rng)]
+        b = pop[tournament(fitness, s.tournament, rng)]
+        if rng.random() < s.crossover:
+            a, b = single_point(a, b, rng)
+        for child in (a, b):
+            if len(children) < s.population:
+                children.append(mutate(child, s.mutation, rng))
+    return np.array(children)
+
+
+# --- the run ---------------------------------------------------------------------------
+@dataclass
+class RunState:
+    generation: int                 # the last generation evaluated
+    population: np.ndarray
+    fitness: np.ndarray
+    rng_state: dict
+    logbook: list = field(default_factory=list)
+    best_genome: np.ndarray | None = None
+    best_fitness: float = math.inf
+    best_score: dict = field(default_factory=dict)
+    stall: int = 0
+    cache: dict = field(default_factory=dict)   # genome bytes (hex) -> fitness: evaluations are pure
+    errors: list = field(default_factory=list)
+
+    def to_json(self, identity: dict) -> str:
+        return json.dumps({"identity": identity, "generation": self.generation,
+                           "population": self.population.tolist(), "fitness": self.fitness.tolist(),
+                           "rng_state": self.rng_state, "logbook": self.logbook,
+                           "best_genome": None if self.best_genome is None else self.best_genome.tolist(),
+                           "best_fitness": self.best_fitness, "best_score": self.best_score, "stall": self.stall,
+                           "cache": self.cache, "errors": self.errors})
+
+    @classmethod
+    def from_json(cls, text: str) -> tuple["RunState", dict]:
+        d = json.loads(text)
+        state = cls(d["generation"], np.array(d["population"], dtype=float), np.array(d["fitness"], dtype=float),
+                    d["rng_state"], d["logbook"],
+                    None if d["best_genome"] is None else np.array(d["best_genome"], dtype=float),
+                    d["best_fitness"], d["best_score"], d["stall"], d["cache"], d["errors"])
+        return state, d["identity"]
+
+
+def _key(genome: np.ndarray) -> str:
+    return np.asarray(genome, dtype=np.float64).tobytes().hex()
+
+
+def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings(),
+        penalties: Penalties = Penalties(), mapper=None, checkpoint: Path | None = None,
+        resume: bool = False, identity: dict | None = None, include=(), progress: bool = False,
+        stop_after: int | None = None) -> RunState:
+    """Run the GA; returns the final state. ``stop_after`` ends the run after that many
+    generations of this call (for tests of resuming)."""
+    identity = identity or {}
+    mapper = mapper or make_map(1)
+    state = None
+    if resume and checkpoint is not None and checkpoint.exists():
+        state, saved = RunState.from_json(checkpoint.read_text())
+        if saved != identity:
+            diff = sorted(k for k in set(saved) | set(identity) if saved.get(k) != identity.get(k))
+            raise InputError(str(checkpoint), "identity", f"was written by a different run ({', '.join(diff)} "
+                                                          "differ); remove it or drop --resume")
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state.rng_state
+    else:
+        rng = np.random.default_rng(seed)
+        pop = np.array([random_genome(rng) for _ in range(settings.population)])
+        for k, g in enumerate(include[:settings.population]):
+            pop[k] = check_genome(g)
+    bar = Progress(settings.generations, "GA", enabled=progress)
+    done_here = 0
+    while True:
+        if state is not None:  # a generation has been evaluated: stop, or breed the next one
+            finished = state.generation + 1 >= settings.generations or state.stall >= settings.stall
+            if finished or (stop_after is not None and done_here >= stop_after):
+                break
+            pop = next_generation(state.population, state.fitness, settings, rng)
+        t0 = time.perf_counter()
+        keys = [_key(g) for g in pop]
+        cache = state.cache if state is not None else {}
+        todo = [i for i, k in enumerate(keys) if k not in cache]
+        todo_unique = list(dict.fromkeys(keys[i] for i in todo))
+        genome_of = {keys[i]: pop[i] for i in todo}
+        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties) for k in todo_unique])
+        errors = state.errors if state is not None else []
+        for k, score in zip(todo_unique, scores):
+            cache[k] = score.fitness
+            if score.error:
+                errors.append({"genome": genome_of[k].tolist(), "error": score.error})
+        fitness = np.array([cache[k] for k in keys])
+        generation = 0 if state is None else state.generation + 1
+        best_i = int(np.argmin(fitness))
+        row = {"generation": generation, "best": float(fitness.min()), "mean": float(fitness.mean()),
+               "worst": float(fitness.max()), "evaluations": len(todo_unique),
+               "seconds": round(time.perf_counter() - t0, 3)}
+        if state is None:
+            state = RunState(generation, pop, fitness, {}, [row], pop[best_i].copy(), float(fitness[best_i]),
+                             {}, 0, cache, errors)
+            improved = True
+        else:
+            improved = fitness[best_i] < state.best_fitness
+            state.generation, state.population, state.fitness = generation, pop, fitness
+            state.logbook.append(row)
+            state.stall = 0 if improved else state.stall + 1
+        if improved:
+            state.best_genome, state.best_fitness = pop[best_i].copy(), float(fitness[best_i])
+            by_key = dict(zip(todo_unique, scores))
+            if keys[best_i] in by_key:
+                state.best_score = asdict(by_key[keys[best_i]])
+        state.rng_state = rng.bit_generator.state
+        if checkpoint is not None:
+            atomic.write_text(checkpoint, state.to_json(identity))
+        done_here += 1
+        bar.update(generation + 1, f"best {state.best_fitness:.1f} mean {row['mean']:.3g}")
+    bar.close()
+    return state
+
+
+# --- command line ----------------------------------------------------------------------
+def _parser() -> argparse.ArgumentParser:
+    d = GASettings()
+    p = argparse.ArgumentParser(prog="python -m tuning.ga", description="Tune the FEPF genome with a GA (Table IV).")
+    p.add_argument("--world", action="append", required=True, help="training world (repeat to train on several)")
+    p.add_argument("--threshold", default="tau1", help="tau1, tau2 or metres (default tau1)")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of cores)")
+    p.add_argument("--dask-scheduler", metavar="ADDRESS", help="evaluate on a dask.distributed cluster instead")
+    p.add_argument("--out", required=True, metavar="NAME.toml", help="the tuned parameter file")
+    p.add_argument("--checkpoint", type=Path, help="checkpoint file (default: OUT with .checkpoint.json)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--include", action="append", default=[], metavar="PARAMS",
+                   help="put this parameter file's genome into the initial population")
+    for name, help_ in (("population", "population size"), ("tournament", "tournament size"),
+                        ("generations", "most generations, the initial one included"),
+                        ("stall", "stop after this many generations without a better best")):
+        p.add_argument(f"--{name}", type=int, default=getattr(d, name), help=f"{help_} (default {getattr(d, name)})")
+    for name, help_ in (("crossover", "single-point crossover probability"),
+                        ("mutation", "per-gene mutation probability"), ("elitism", "elitism ratio")):
+        p.add_argument(f"--{name}", type=float, default=getattr(d, name), help=f"{help_} (default {getattr(d, name)})")
+    dp = Penalties()
+    for name in asdict(dp):
+        p.add_argument(f"--penalty-{name.replace('_', '-')}", type=float, default=getattr(dp, name),
+                       help=f"penalty per event in bounds B (default {getattr(dp, name)})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _main(args)
+    except InputError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted: resume with --resume", file=sys.stderr)
+        return 130
+
+
+def _main(args) -> int:
+    out = Path(args.out)
+    if out.suffix != ".toml":
+        raise InputError(args.out, "--out", "the parameter file must be named *.toml")
+    worlds = [load_world(w) for w in args.world]
+    unc = Uncertainty()
+    try:
+        threshold = args.threshold if args.threshold in ("tau1", "tau2") else float(args.threshold)
+        threshold_m = unc.resolve(threshold)
+    except ValueError:
+        raise InputError(args.out, "--threshold", f"must be tau1, tau2 or a positive number of metres, "
+                                                  f"got {args.threshold!r}") from None
+    try:
+        settings = GASettings(args.population, args.tournament, args.crossover, args.mutation, args.elitism,
+                              args.generations, args.stall)
+        penalties = Penalties(**{k: getattr(args, f"penalty_{k}") for k in asdict(Penalties())})
+    except ValueError as exc:
+        raise InputError(args.out, "options", str(exc)) from None
+    if args.workers is not None and args.workers < 1:
+        raise InputError(args.out, "--workers", f"must be at least 1, got {args.workers}")
+    include = [load_params(p).genome for p in args.include]
+    checkpoint = args.checkpoint or out.with_suffix(".checkpoint.json")
+    identity = {"worlds": [str(w) for w in args.world], "threshold": args.threshold, "seed": args.seed,
+                "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
+    try:
+        mapper = make_map(args.workers, args.dask_scheduler)
+    except (RuntimeError, OSError) as exc:
+        raise InputError(args.dask_scheduler or "--workers", "--dask-scheduler", str(exc)) from None
+    try:
+        state = run(worlds, threshold_m, args.seed, settings, penalties, mapper, checkpoint, args.resume,
+                    identity, include, progress=not args.quiet)
+    finally:
+        mapper.close()
+    log_csv, plot = out.with_suffix(".log.csv"), out.with_suffix(".convergence.png")
+    write_csv(state.logbook, log_csv)
+    plot_convergence(state.logbook, plot, f"GA on {', '.join(Path(w).stem for w in args.world)}, "
+                                          f"threshold {args.threshold}, seed {args.seed}")
+    provenance = {
+        "method": "genetic algorithm (python -m tuning.ga)",
+        "worlds": [str(w) for w in args.world],
+        "threshold": args.threshold,
+        "seed": args.seed,
+        "generations": state.generation + 1,
+        "stopped": "stall" if state.stall >= settings.stall else "generations",
+        "best_fitness": state.best_fitness,
+        "best_path_length_m": state.best_score.get("path_length", float("nan")),
+        "population": settings.population, "tournament": settings.tournament, "crossover": settings.crossover,
+        "mutation": settings.mutation, "elitism": settings.elitism, "max_generations": settings.generations,
+        "stall_generations": settings.stall,
+        "penalties_in_bounds": [f"{k}={v:g}" for k, v in asdict(penalties).items()],
+        "evaluations": sum(r["evaluations"] for r in state.logbook),
+        "failed_evaluations": len(state.errors),
+        "date": _dt.date.today().isoformat(),
+        "version": __version__,
+    }
+    atomic.write_text(out, format_params(state.best_genome, threshold, provenance))
+    print(f"best fitness {state.best_fitness:.2f} after {state.generation + 1} generations "
+          f"({provenance['evaluations']} evaluations); wrote {out}, {log_csv}, {plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
