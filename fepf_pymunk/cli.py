@@ -52,7 +52,7 @@ def _cmd_run(args) -> int:
     flights, summaries, probe = [], [], None
     for name in names:
         rng = np.random.default_rng(args.seed)
-        controller = build_controller(name, world, args.params if name.startswith("fepf") else None, rng)
+        controller = build_controller(name, world, args.params if name == "fepf" else None, rng)
         if args.explain and len(flights) == 0:
             from fepf_pymunk.explain import ExplainAt
             probe = ExplainAt.parse(controller, world, args.explain)
@@ -162,6 +162,45 @@ def _cmd_picture(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from fepf_pymunk.compare import PAPER, run_compare
+    from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.report import write_report
+    from fepf_pymunk.simulation import fly
+    from fepf_pymunk.world import load_world
+    from tuning.executors import make_map
+    if args.paper:
+        controllers, uavs, cases, seed = list(PAPER["controllers"]), list(PAPER["uavs"]), PAPER["cases"], PAPER["seed"]
+    else:
+        controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+        try:
+            uavs = [int(n) for n in args.uavs.split(",") if n.strip()]
+        except ValueError:
+            raise InputError(args.out, "--uavs", f"must be comma-separated whole numbers, got {args.uavs!r}") from None
+        cases, seed = args.cases, args.seed
+    if not controllers or not uavs or cases < 1 or min(uavs) < 1:
+        raise InputError(args.out, "--controllers/--uavs/--cases", "need at least one controller, UAV count and case")
+    from fepf_pymunk.controllers import CONTROLLERS
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown:
+        raise InputError(args.out, "--controllers", f"unknown controller {unknown[0]!r} (choose from "
+                                                    f"{', '.join(CONTROLLERS)})")
+    out = Path(args.out)
+    mapper = make_map(args.workers, args.dask_scheduler)
+    try:
+        rows = run_compare(controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
+    finally:
+        mapper.close()
+    shapes_world = load_world(Path(__file__).resolve().parents[1] / "worlds" / "shapes.toml")
+    shapes = {c: summarize(fly(shapes_world, build_controller(c, shapes_world))) for c in controllers}
+    command = ("python -m fepf_pymunk compare --paper" if args.paper else
+               f"python -m fepf_pymunk compare --controllers {','.join(controllers)} --uavs "
+               f"{','.join(map(str, uavs))} --cases {cases} --seed {seed}") + f" --out {args.out}"
+    write_report(rows, controllers, out, shapes, command)
+    print(f"wrote {out / 'cases.csv'} ({len(rows)} flights) and {out / 'report.md'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m fepf_pymunk",
                                      description="Fly, check and measure UAV collision-avoidance worlds.")
@@ -211,6 +250,19 @@ def build_parser() -> argparse.ArgumentParser:
     pic.add_argument("world")
     pic.add_argument("-o", "--out", required=True, metavar="FILE.png")
     pic.set_defaults(func=_cmd_picture)
+
+    cmp_ = sub.add_parser("compare", help="fly many random cases with several controllers (Sec. 4.1.2)")
+    cmp_.add_argument("--controllers", default="epf,fepf1,fepf2,apf,orca")
+    cmp_.add_argument("--uavs", default="4,6,8,10,12,14", help="UAV counts, comma-separated")
+    cmp_.add_argument("--cases", type=int, default=100, help="cases per UAV count")
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of cores)")
+    cmp_.add_argument("--dask-scheduler", metavar="ADDRESS", help="fly on a dask.distributed cluster")
+    cmp_.add_argument("--paper", action="store_true",
+                      help="exactly the paper's protocol: epf,fepf1,fepf2 x 4..14 UAVs x 100 cases, seed 0")
+    cmp_.add_argument("--out", required=True, metavar="DIR")
+    cmp_.add_argument("--quiet", action="store_true")
+    cmp_.set_defaults(func=_cmd_compare)
 
     val = sub.add_parser("validate", help="check world files without flying them")
     val.add_argument("files", nargs="+", metavar="FILE")

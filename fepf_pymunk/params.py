@@ -28,7 +28,10 @@ from fepf_pymunk.genome import GenomeError, check_genome
 from fepf_pymunk.schema import Table, check_number, read_toml
 from fepf_pymunk.thresholds import Uncertainty
 
-DEFAULT_PARAMS = Path(__file__).with_name("data") / "fepf-default.toml"
+HANDSET_PARAMS = Path(__file__).with_name("data") / "fepf-default.toml"   # the hand-set genome
+TUNED_DIR = Path(__file__).resolve().parents[1] / "tuning" / "results"   # the GA's shipped files
+SHIPPED = {"fepf1": TUNED_DIR / "fepf1.toml", "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS}
+DEFAULT_PARAMS = SHIPPED["fepf1"]   # plain `fepf` flies FEPF1
 
 
 @dataclass(frozen=True)

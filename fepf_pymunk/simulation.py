@@ -133,7 +133,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     if threshold is None:
         threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
     wall = _time.perf_counter()
-    air = AirSpace(world)
+    # a controller with its own simulator (ORCA) brings it; the others fly on pymunk
+    air = controller.make_engine(world) if hasattr(controller, "make_engine") else AirSpace(world)
     n = len(world.uavs)
     radii = np.array([u.radius for u in world.uavs])
     speeds = np.array([u.speed for u in world.uavs])

@@ -13,7 +13,7 @@ from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import blocking_pairs
 from fepf_pymunk.controllers.fepf import Fepf
 from fepf_pymunk.controllers.fields import KIND_MERGED, KIND_STATIC, KIND_UAV, find_interactions
-from fepf_pymunk.params import load_params
+from fepf_pymunk.params import HANDSET_PARAMS, load_params
 from fepf_pymunk.physics import UAV_MASS_KG
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
@@ -28,8 +28,8 @@ def flown(case, controller):
 
 
 @pytest.mark.parametrize("case", CANONICAL)
-def test_default_fepf_flies_every_canonical_case_cleanly(case):
-    f = flown(case, "fepf")
+def test_handset_fepf_flies_every_canonical_case_cleanly(case):
+    f = flown(case, "fepf-handset")
     assert not np.isnan(f.arrival_time).any(), "every UAV arrives"
     assert f.contacts == []
     assert f.threshold_violations.sum() == 0
@@ -135,12 +135,12 @@ def test_symmetric_blocking_merges_the_two_towers():
     e = pairs[0].ellipse
     assert e.radial(np.array([[150.0, 158.4 + 8.0], [150.0, 141.6 - 8.0], [142.0, 158.4], [158.0, 141.6]])).max() < 1
     assert e.semi_major > e.semi_minor and abs(math.cos(e.angle)) < 1e-6  # major axis along the towers (y)
-    controller = make_controller("fepf", world)
+    controller = make_controller("fepf-handset", world)
     obs = obs_of(world, [[125.0, 150.0]], [[7.0, 0.0]])
     inter = controller.interactions(obs)
     assert inter.kind.tolist() == [KIND_MERGED]  # the two towers are one obstacle now
     # without the merge the UAV would be pushed straight into the gap (no lateral force)
-    plain = Fepf.build(world, load_params(), symmetric_blocking=False)
+    plain = Fepf.build(world, load_params(HANDSET_PARAMS), symmetric_blocking=False)
     assert abs(plain(obs)[0, 1]) < 1e-9 < abs(controller(obs)[0, 1])
 
 
@@ -166,13 +166,13 @@ def test_u_shape_is_steered_by_its_hull(tmp_path):
     path.write_text(world_text(uav, u_shape))
     world = load_world(path)
     assert fly(world, make_controller("direct", world)).contacts  # straight into the U
-    f = fly(world, make_controller("fepf", world))
+    f = fly(world, make_controller("fepf-handset", world))
     assert not np.isnan(f.arrival_time).any() and f.contacts == []
 
 
 def test_explain_reports_all_eighteen_rules():
     world = load_world(CASES / "aligned.toml")
-    controller = make_controller("fepf", world)
+    controller = make_controller("fepf-handset", world)
     report = controller.explain(obs_of(world, [[132.0, 150.0]], [[7.0, 0.0]]), 0)
     assert len(report["attractive_rules"]) == 9 and len(report["obstacles"]) == 1
     rules = report["obstacles"][0]["rules"]
@@ -187,7 +187,7 @@ def test_explain_commands():
     assert proc.returncode == 0, proc.stderr
     assert "If GOALDIST is Close and VELDIFF is Small then the attractive magnitude is Small" in proc.stdout
     assert "If OBSDIST is Far and ANGDIFF is Large then the repulsive magnitude is Zero" in proc.stdout
-    proc = run_cli("run", CASES / "aligned.toml", "--controller", "fepf", "--explain", "UAV1@12")
+    proc = run_cli("run", CASES / "aligned.toml", "--controller", "fepf-handset", "--explain", "UAV1@12")
     assert proc.returncode == 0, proc.stderr
     assert "obstacle tower: OBSDIST" in proc.stdout
     proc = run_cli("run", CASES / "aligned.toml", "--controller", "fepf", "--explain", "nobody@12")

@@ -6,7 +6,7 @@ import pytest
 from conftest import WORLDS, run_cli
 from fepf_pymunk.errors import InputError
 from fepf_pymunk.genome import DEFAULT_GENOME
-from fepf_pymunk.params import DEFAULT_PARAMS, format_params, load_params
+from fepf_pymunk.params import HANDSET_PARAMS, format_params, load_params
 from fepf_pymunk.thresholds import Uncertainty
 
 GENOME = "genome = [" + ", ".join(str(float(x)) if i < 11 else str(int(x)) for i, x in enumerate(DEFAULT_GENOME)) + "]"
@@ -22,8 +22,8 @@ def test_thresholds_follow_equations_8_and_9():
         Uncertainty(modelling=0.0)
 
 
-def test_default_file_is_the_default_genome():
-    p = load_params(DEFAULT_PARAMS)
+def test_handset_file_is_the_default_genome():
+    p = load_params(HANDSET_PARAMS)
     assert np.array_equal(p.genome, DEFAULT_GENOME)
     assert p.threshold == "tau1" and p.threshold_m == pytest.approx(2.0)
     assert p.provenance["method"] == "hand-set"

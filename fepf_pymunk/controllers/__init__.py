@@ -12,11 +12,15 @@ from fepf_pymunk.world import WorldSpec
 
 Factory = Callable[..., Controller]
 
-def _fepf(world: WorldSpec, params: str | None = None, rng=None, name: str = "fepf",
-          default: str | None = None) -> Controller:
-    from fepf_pymunk.controllers.fepf import Fepf
-    from fepf_pymunk.params import load_params
-    return Fepf.build(world, load_params(params or default), name=name)
+def _fepf(shipped: str | None = None):
+    """FEPF with a parameter file: --params, else a shipped one (plain `fepf` is FEPF1)."""
+    def factory(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+        from fepf_pymunk.controllers.fepf import Fepf
+        from fepf_pymunk.params import DEFAULT_PARAMS, SHIPPED, load_params
+        if params is not None and shipped is not None:
+            raise ValueError(f"{shipped} is a shipped parameter file; use --controller fepf --params FILE")
+        return Fepf.build(world, load_params(params or SHIPPED.get(shipped, DEFAULT_PARAMS)), name=shipped or "fepf")
+    return factory
 
 
 def _potential(rotated: bool):
@@ -28,11 +32,26 @@ def _potential(rotated: bool):
     return factory
 
 
+def _orca(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+    try:
+        import pyrvo  # noqa: F401
+    except ImportError:
+        raise ValueError("the orca controller needs pyrvo: pip install -e '.[orca]'") from None
+    from fepf_pymunk.orca import OrcaPilot
+    if params is not None:
+        raise ValueError("--params is for the fuzzy controllers")
+    return OrcaPilot()
+
+
 CONTROLLERS: dict[str, Factory] = {
     "direct": lambda world, params=None, rng=None: Direct(),
     "apf": _potential(rotated=False),
     "epf": _potential(rotated=True),
-    "fepf": _fepf,
+    "fepf": _fepf(),
+    "fepf1": _fepf("fepf1"),
+    "fepf2": _fepf("fepf2"),
+    "fepf-handset": _fepf("fepf-handset"),
+    "orca": _orca,
 }
 
 

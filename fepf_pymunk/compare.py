@@ -1,0 +1,118 @@
+"""The statistical comparison of Sec. 4.1.2: many random cases, several controllers, one CSV.
+
+    python -m fepf_pymunk compare --controllers epf,fepf1,fepf2 --uavs 4,6,8,10,12,14 --cases 100 \\
+        --seed 0 --workers 2 --out results/NAME/
+    python -m fepf_pymunk compare --paper --out results/paper/     # exactly the paper's 600 cases
+
+Every controller flies the same case files (written once to OUT/cases/). Flights go
+through the GA's pluggable map (worker processes or Dask). The CSV is rewritten
+atomically after every batch, so an interrupted comparison resumes without flying
+finished (controller, case) pairs again.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+import tomllib
+from pathlib import Path
+
+from fepf_pymunk import atomic
+from fepf_pymunk.errors import InputError
+from fepf_pymunk.generator import generate
+from fepf_pymunk.progress import Progress
+from fepf_pymunk.world import load_world, parse_world
+from fepf_pymunk.worldfile import format_world
+
+PAPER = {"controllers": ("epf", "fepf1", "fepf2"), "uavs": (4, 6, 8, 10, 12, 14), "cases": 100, "seed": 0}
+OBSTACLES_PER_CASE = 6
+COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_separation_m", "contacts",
+           "threshold_violations", "all_arrived", "sim_time_s", "wall_seconds")
+CSV_NAME = "cases.csv"
+
+
+def case_seed(seed: int, uavs: int, case: int) -> int:
+    """Each case's generator seed: distinct for every (seed, UAV count, case)."""
+    return seed * 1_000_000 + uavs * 1_000 + case
+
+
+def case_path(out: Path, uavs: int, case: int) -> Path:
+    return out / "cases" / f"uav{uavs:02d}-case{case:03d}.toml"
+
+
+def write_cases(out: Path, uavs: list[int], cases: int, seed: int) -> None:
+    """Write every case file once; an existing one must be exactly what the seed gives."""
+    for n in uavs:
+        for c in range(cases):
+            s = case_seed(seed, n, c)
+            world = generate(n, s, OBSTACLES_PER_CASE, name=f"uav{n:02d}-case{c:03d}")
+            text = format_world(world, f"Comparison case: python -m fepf_pymunk generate --uavs {n} --seed {s} "
+                                       f"--obstacles {OBSTACLES_PER_CASE}")
+            path = case_path(out, n, c)
+            if path.exists():
+                if path.read_text() != text:
+                    raise InputError(str(path), "case", "differs from what --seed gives: another comparison's "
+                                                        "folder? use a new --out")
+                continue
+            parse_world(tomllib.loads(text), str(path))
+            atomic.write_text(path, text)
+
+
+def fly_case(task: tuple) -> dict:
+    """One controller on one case file -> one CSV row (runs in a worker)."""
+    from fepf_pymunk.controllers import make_controller
+    from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.simulation import fly
+    controller, uavs, case, seed, path = task
+    world = load_world(path)
+    t0 = time.perf_counter()
+    s = summarize(fly(world, make_controller(controller, world), seed=seed))
+    return {"controller": controller, "uavs": uavs, "case": case, "seed": case_seed(seed, uavs, case),
+            "total_path_length_m": s["total_path_length_m"], "min_separation_m": s["min_separation_m"],
+            "contacts": s["collisions"], "threshold_violations": s["threshold_violations"],
+            "all_arrived": s["all_reached"], "sim_time_s": s["sim_time_s"],
+            "wall_seconds": round(time.perf_counter() - t0, 3)}
+
+
+def read_rows(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r["uavs"], r["case"], r["seed"] = int(r["uavs"]), int(r["case"]), int(r["seed"])
+        r["contacts"], r["threshold_violations"] = int(r["contacts"]), int(r["threshold_violations"])
+        r["all_arrived"] = r["all_arrived"] == "True"
+        for k in ("total_path_length_m", "min_separation_m", "sim_time_s", "wall_seconds"):
+            r[k] = float(r[k]) if r[k] not in ("", "None") else None
+    return rows
+
+
+def write_rows(path: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    order = {}
+    for r in sorted(rows, key=lambda r: (r["uavs"], r["case"], order.setdefault(r["controller"], len(order)))):
+        w.writerow(r)
+    atomic.write_text(path, buf.getvalue())
+
+
+def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,
+                progress: bool = True, batch: int = 16) -> list[dict]:
+    out = Path(out)
+    write_cases(out, uavs, cases, seed)
+    path = out / CSV_NAME
+    rows = [r for r in read_rows(path) if r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases]
+    done = {(r["controller"], r["uavs"], r["case"]) for r in rows}
+    tasks = [(c, n, k, seed, str(case_path(out, n, k))) for n in uavs for k in range(cases) for c in controllers
+             if (c, n, k) not in done]
+    bar = Progress(len(tasks), "compare", enabled=progress)
+    for start in range(0, len(tasks), batch):
+        rows += mapper(fly_case, tasks[start:start + batch])
+        write_rows(path, rows)
+        bar.update(min(start + batch, len(tasks)))
+    bar.close()
+    write_rows(path, rows)
+    return read_rows(path)

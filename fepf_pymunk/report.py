@@ -1,0 +1,155 @@
+"""report.md for a comparison: Tables V-VI and Figs. 13-16 of the paper, from the CSV.
+
+Ratios follow Eq. (11): total path length of a controller over EPF's on the same case,
+over the cases where both brought every UAV home (a failed flight has no comparable
+length). The average ratio difference (Fig. 15) is the mean of (1 - ratio); positive
+means shorter than EPF.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from fepf_pymunk import atomic
+
+REFERENCE = "epf"
+
+
+def ratios(rows: list[dict], controller: str, reference: str = REFERENCE) -> dict[int, list[tuple[int, float]]]:
+    """{UAV count: [(case, ratio), ...]} over the cases both flew with every UAV arriving."""
+    by = {(r["controller"], r["uavs"], r["case"]): r for r in rows}
+    out = defaultdict(list)
+    for (c, n, k), r in sorted(by.items(), key=lambda kv: (kv[0][1], kv[0][2])):
+        if c != controller:
+            continue
+        ref = by.get((reference, n, k))
+        if ref and r["all_arrived"] and ref["all_arrived"]:
+            out[n].append((k, r["total_path_length_m"] / ref["total_path_length_m"]))
+    return dict(out)
+
+
+def summary_table(rows: list[dict], controllers: list[str]) -> list[str]:
+    lines = ["| controller | UAVs | cases | all arrived | cases with contacts | contacts | threshold violations "
+             "| mean total path [m] | smallest separation [m] |", "|---|---|---|---|---|---|---|---|---|"]
+    for c in controllers:
+        for n in sorted({r["uavs"] for r in rows}):
+            rs = [r for r in rows if r["controller"] == c and r["uavs"] == n]
+            if not rs:
+                continue
+            seps = [r["min_separation_m"] for r in rs if r["min_separation_m"] is not None]
+            lines.append(f"| {c} | {n} | {len(rs)} | {sum(r['all_arrived'] for r in rs)} | "
+                         f"{sum(r['contacts'] > 0 for r in rs)} | {sum(r['contacts'] for r in rs)} | "
+                         f"{sum(r['threshold_violations'] for r in rs)} | "
+                         f"{np.mean([r['total_path_length_m'] for r in rs]):.2f} | "
+                         f"{min(seps) if seps else float('nan'):.2f} |")
+    return lines
+
+
+def _plots(rows, controllers, out: Path) -> list[str]:
+    from fepf_pymunk.plots import plt
+    others = [c for c in controllers if c != REFERENCE]
+    names = []
+    counts = sorted({r["uavs"] for r in rows})
+    for c in others:  # Figs. 13-14: ratio per case
+        rat = ratios(rows, c)
+        if not rat:
+            continue
+        fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+        for n in counts:
+            pts = rat.get(n, [])
+            ax.plot([k for k, _ in pts], [v for _, v in pts], ".-", lw=0.7, ms=3, label=f"{n} UAVs")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xlabel("case")
+        ax.set_ylabel(f"path length ratio {c}/{REFERENCE}")
+        ax.legend(ncol=6, fontsize=8)
+        ax.grid(alpha=0.3)
+        name = f"ratio-{c}.png"
+        with atomic.atomic_path(out / name) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        names.append(name)
+    if others:  # Fig. 15: average ratio difference; Fig. 16: better-performing cases
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
+        width = 0.8 / len(others)
+        for j, c in enumerate(others):
+            rat = ratios(rows, c)
+            ax1.bar(np.arange(len(counts)) + j * width, [np.mean([1 - v for _, v in rat.get(n, [])]) if rat.get(n)
+                                                         else 0 for n in counts], width, label=c)
+            ax2.bar(np.arange(len(counts)) + j * width, [sum(v < 1 for _, v in rat.get(n, [])) for n in counts],
+                    width, label=f"{c} shorter")
+        ax2.bar(np.arange(len(counts)) + len(others) * width,
+                [sum(v > 1 for _, v in ratios(rows, others[0]).get(n, [])) for n in counts], width,
+                label=f"{REFERENCE} shorter than {others[0]}", color="0.6")
+        for ax, label in ((ax1, "mean (1 - ratio)"), (ax2, "cases")):
+            ax.set_xticks(np.arange(len(counts)) + 0.4 - width / 2, [f"{n}" for n in counts])
+            ax.set_xlabel("UAVs")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3, axis="y")
+            ax.legend(fontsize=8)
+        ax1.set_title("average path length ratio difference (Fig. 15)")
+        ax2.set_title("better-performing cases (Fig. 16)")
+        with atomic.atomic_path(out / "ratio-summary.png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        names.append("ratio-summary.png")
+    return names
+
+
+def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: dict | None = None,
+                 command: str = "") -> str:
+    out = Path(out)
+    counts = sorted({r["uavs"] for r in rows})
+    cases = len({(r["uavs"], r["case"]) for r in rows})
+    lines = [f"# Comparison: {', '.join(controllers)}", "",
+             f"{cases} cases ({', '.join(str(n) for n in counts)} UAVs), every controller on the same case files.",
+             ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    if shapes:
+        lines += ["## Various shapes world (like Table V)", "", "| | " + " | ".join(shapes) + " |",
+                  "|---|" + "---|" * len(shapes),
+                  "| total path length [m] | " + " | ".join(f"{s['total_path_length_m']:.2f}" for s in shapes.values())
+                  + " |",
+                  "| minimum relative distance [m] | " + " | ".join(
+                      "-" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f}" for s in shapes.values())
+                  + " |",
+                  "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_reached'] else 'NO'}, {s['collisions']}"
+                                                            for s in shapes.values()) + " |", ""]
+    lines += ["## Mean total path length at 4 and 8 UAVs (like Table VI)", "",
+              "| UAVs | " + " | ".join(controllers) + " |", "|---|" + "---|" * len(controllers)]
+    for n in (4, 8):
+        if n in counts:
+            cells = []
+            for c in controllers:
+                rs = [r["total_path_length_m"] for r in rows if r["controller"] == c and r["uavs"] == n]
+                cells.append(f"{np.mean(rs):.2f}" if rs else "-")
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines.append("")
+    others = [c for c in controllers if c != REFERENCE]
+    if REFERENCE in controllers and others:
+        lines += ["## Path length ratio against EPF (Eq. 11; Figs. 13-16)", "",
+                  "Over the cases where both controllers brought every UAV home.", "",
+                  "| controller | UAVs | cases compared | mean ratio | mean (1 - ratio) | shorter than EPF | "
+                  "longer than EPF |", "|---|---|---|---|---|---|---|"]
+        for c in others:
+            rat = ratios(rows, c)
+            for n in counts:
+                v = np.array([x for _, x in rat.get(n, [])])
+                if len(v):
+                    lines.append(f"| {c} | {n} | {len(v)} | {v.mean():.5f} | {np.mean(1 - v):.5f} | "
+                                 f"{int((v < 1).sum())} | {int((v > 1).sum())} |")
+            v = np.array([x for n in counts for _, x in rat.get(n, [])])
+            if len(v):
+                lines.append(f"| {c} | all | {len(v)} | {v.mean():.5f} | {np.mean(1 - v):.5f} | "
+                             f"{int((v < 1).sum())} | {int((v > 1).sum())} |")
+        lines.append("")
+    lines += ["## Contacts and arrivals", ""] + summary_table(rows, controllers) + [""]
+    pictures = _plots(rows, controllers, out)
+    if pictures:
+        lines += ["## Figures", ""] + [f"![{p}]({p})" for p in pictures] + [""]
+    text = "\n".join(lines)
+    atomic.write_text(out / "report.md", text)
+    return text

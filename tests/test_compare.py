@@ -1,0 +1,88 @@
+"""The comparison end to end on a small protocol: same cases for everyone, resume, and the
+report's ratios recomputed from the CSV."""
+
+import re
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from fepf_pymunk.compare import case_path, read_rows, run_compare
+from tuning.executors import SerialMap
+
+CONTROLLERS = ["epf", "fepf-handset", "orca"]
+
+
+class CountingMap(SerialMap):
+    def __init__(self):
+        self.flown = []
+
+    def __call__(self, fn, items):
+        items = list(items)
+        self.flown += [(t[0], t[1], t[2]) for t in items]
+        return super().__call__(fn, items)
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    pytest.importorskip("pyrvo")
+    out = tmp_path_factory.mktemp("cmp")
+    first = CountingMap()
+    run_compare(CONTROLLERS, [4, 6], 2, 3, out, first, progress=False)
+    second = CountingMap()
+    rows = run_compare(CONTROLLERS, [4, 6], 3, 3, out, second, progress=False)  # one more case each
+    return out, rows, first, second
+
+
+def test_every_controller_flew_the_same_cases(comparison):
+    out, rows, first, _ = comparison
+    assert len(rows) == len(CONTROLLERS) * 2 * 3
+    cases = {c: {(r["uavs"], r["case"], r["seed"]) for r in rows if r["controller"] == c} for c in CONTROLLERS}
+    assert cases["epf"] == cases["fepf-handset"] == cases["orca"]
+    assert case_path(out, 6, 2).exists()
+
+
+def test_resume_flies_only_what_is_missing(comparison):
+    _, _, first, second = comparison
+    assert len(first.flown) == len(CONTROLLERS) * 2 * 2
+    assert sorted(second.flown) == sorted((c, n, 2) for c in CONTROLLERS for n in (4, 6))
+
+
+def test_report_ratios_are_those_of_the_csv(comparison, tmp_path):
+    out, rows, _, _ = comparison
+    from fepf_pymunk.report import write_report
+    text = write_report(rows, CONTROLLERS, out)
+    for c in ("fepf-handset", "orca"):
+        for n in (4, 6):
+            ratios = []
+            for k in range(3):
+                a = next(r for r in rows if (r["controller"], r["uavs"], r["case"]) == (c, n, k))
+                b = next(r for r in rows if (r["controller"], r["uavs"], r["case"]) == ("epf", n, k))
+                if a["all_arrived"] and b["all_arrived"]:
+                    ratios.append(a["total_path_length_m"] / b["total_path_length_m"])
+            m = re.search(rf"\| {re.escape(c)} \| {n} \| (\d+) \| ([0-9.]+) \| (-?[0-9.]+) \| (\d+) \| (\d+) \|", text)
+            assert m, (c, n)
+            assert int(m.group(1)) == len(ratios)
+            assert float(m.group(2)) == pytest.approx(np.mean(ratios), abs=1e-5)
+            assert float(m.group(3)) == pytest.approx(np.mean([1 - v for v in ratios]), abs=1e-5)
+            assert int(m.group(4)) == sum(v < 1 for v in ratios)
+    assert (out / "ratio-summary.png").exists() and (out / "ratio-orca.png").exists()
+
+
+def test_csv_round_trip(comparison):
+    out, rows, _, _ = comparison
+    again = read_rows(out / "cases.csv")
+    assert again == rows
+    assert {r["controller"] for r in again} == set(CONTROLLERS)
+
+
+def test_compare_command_line(tmp_path):
+    pytest.importorskip("pyrvo")
+    out = tmp_path / "c"
+    proc = run_cli("compare", "--controllers", "epf,fepf-handset", "--uavs", "4", "--cases", "1", "--workers", "1",
+                   "--out", out, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    report = (out / "report.md").read_text()
+    assert "Various shapes world" in report and "like Table VI" in report
+    bad = run_cli("compare", "--controllers", "epf,warp", "--out", tmp_path / "d")
+    assert bad.returncode == 2 and "unknown controller 'warp'" in bad.stderr
