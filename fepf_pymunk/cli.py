@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from fepf_pymunk.errors import InputError
-
-EXIT_BAD_INPUT = 2
+from fepf_pymunk.errors import EXIT_BAD_INPUT, InputError, guarded
 
 
 def _cmd_validate(args) -> int:
@@ -272,14 +269,4 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except InputError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. piped into `head`
-        sys.stdout = open(os.devnull, "w")
-        return 0
+    return guarded(lambda: args.func(args))

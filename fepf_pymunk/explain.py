@@ -36,7 +36,7 @@ def describe(params: FepfParams) -> str:
     fis1, fis2 = attractive_fis(params.genome), repulsive_fis(params.genome)
     lines = [f"FEPF parameters from {params.source}",
              f"  threshold tau = {params.threshold_m:.3g} m ({params.threshold})",
-             f"  provenance: " + (", ".join(f"{k} = {v}" for k, v in params.provenance.items()) or "none"),
+             "  provenance: " + (", ".join(f"{k} = {v}" for k, v in params.provenance.items()) or "none"),
              f"  repulsion reaches {influence_range(params.genome):.3g} m (OBSDIST where Far's plateau starts)",
              ""]
     lines += _fis_lines("FIS-1 (attractive magnitude m_a, Table I)", fis1, "the attractive magnitude")

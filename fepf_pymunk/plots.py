@@ -52,12 +52,29 @@ def plot_memberships(genome, path, title: str = "FEPF membership functions") -> 
     axes[0, 0].set_title("FIS-1 (attractive): inputs and output", loc="left")
     axes[1, 0].set_title("FIS-2 (repulsive): inputs and output", loc="left")
     fig.suptitle(title)
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save(fig, path)
 
 
 LINESTYLES = ("-", "--", "-.", ":")
+
+
+def save(fig, path, dpi: int = 110) -> None:
+    """Write a figure as PNG through a temporary file and close it."""
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)
+
+
+def _finish(fig, ax, world, title: str, path, dpi: int = 110) -> None:
+    """Region-shaped axes in metres, then save."""
+    ax.set_xlim(0, world.size[0])
+    ax.set_ylim(0, world.size[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    save(fig, path, dpi)
 
 
 def _draw_obstacles(ax, world) -> None:
@@ -94,17 +111,8 @@ def plot_trajectories(flights, path, title: str | None = None) -> None:
         ax.plot(*u.goal, "*", color=cmap(i % 10), ms=11, mec="k", mew=0.5, zorder=4)
         if len(flights) > 1:
             ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8)
-    ax.set_xlim(0, world.size[0])
-    ax.set_ylim(0, world.size[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
-    ax.set_title(title or f"{world.name}: " + ", ".join(f.controller for f in flights))
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    _finish(fig, ax, world, title or f"{world.name}: " + ", ".join(f.controller for f in flights), path, dpi=120)
 
 
 def plot_world(world, path) -> None:
@@ -126,13 +134,4 @@ def plot_world(world, path) -> None:
             top = (hull[:, 0].mean(), hull[:, 1].max())
         ax.annotate(o.name, top, textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
                     fontsize=7, color="0.2", zorder=5)
-    ax.set_xlim(0, world.size[0])
-    ax.set_ylim(0, world.size[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{world.name}: {len(world.uavs)} UAVs, {len(world.obstacles)} obstacles")
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _finish(fig, ax, world, f"{world.name}: {len(world.uavs)} UAVs, {len(world.obstacles)} obstacles", path)

@@ -7,7 +7,6 @@ import numpy as np
 from conftest import run_cli
 from fepf_pymunk.controllers.blocking import hull_gap
 from fepf_pymunk.generator import GeneratorSettings, generate
-from fepf_pymunk.world import load_world
 
 
 def test_same_seed_same_bytes_other_seed_other_world(tmp_path):

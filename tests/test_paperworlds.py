@@ -19,10 +19,11 @@ def test_committed_files_are_the_builders_output(make):
     assert (WORLDS / f"{world.name}.toml").read_text() == format_world(world, header, notes)
 
 
+@pytest.mark.parametrize("controller", ["fepf1", "fepf2", "fepf-handset"])
 @pytest.mark.parametrize("name", ["training", "shapes", "head-on"])
-def test_fepf_flies_each_paper_world_to_completion(name):
+def test_fepf_flies_each_paper_world_to_completion(name, controller):
     world = load_world(WORLDS / f"{name}.toml")
-    flight = fly(world, make_controller("fepf", world))
+    flight = fly(world, make_controller(controller, world))
     assert not np.isnan(flight.arrival_time).any()
     assert flight.contacts == []
 

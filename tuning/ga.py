@@ -19,7 +19,6 @@ import argparse
 import datetime as _dt
 import json
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,18 +26,17 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk import __version__, atomic
-from fepf_pymunk.errors import InputError
+from fepf_pymunk.errors import InputError, guarded
 from fepf_pymunk.genome import IS_INTEGER, LOWER, N_GENES, UPPER, check_genome
 from fepf_pymunk.params import format_params, load_params
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import load_world
 from tuning.executors import make_map
-from tuning.fitness import Penalties, Score, evaluate
+from tuning.fitness import Penalties, evaluate
 from tuning.logbook import plot_convergence, write_csv
 
 REAL_MUTATION_SCALE = 0.1  # a real gene's mutation step: this share of its range (standard deviation)
-EXIT_BAD_INPUT = 2
 
 
 @dataclass(frozen=True)
@@ -251,14 +249,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    try:
-        return _main(args)
-    except InputError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted: resume with --resume", file=sys.stderr)
-        return 130
+    return guarded(lambda: _main(args), "interrupted: resume with --resume")
 
 
 def _main(args) -> int:

@@ -26,7 +26,7 @@ def read_csv(path) -> list[dict]:
 
 
 def plot_convergence(rows: list[dict], path, title: str) -> None:
-    from fepf_pymunk.plots import plt  # Agg backend
+    from fepf_pymunk.plots import plt, save  # Agg backend
     gens = [r["generation"] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     ax.plot(gens, [r["best"] for r in rows], label="best", lw=2)
@@ -37,6 +37,4 @@ def plot_convergence(rows: list[dict], path, title: str) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(title)
-    with atomic.atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save(fig, path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Callable
 
 import numpy as np
@@ -33,10 +34,8 @@ def _potential(rotated: bool):
 
 
 def _orca(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
-    try:
-        import pyrvo  # noqa: F401
-    except ImportError:
-        raise ValueError("the orca controller needs pyrvo: pip install -e '.[orca]'") from None
+    if importlib.util.find_spec("pyrvo") is None:  # an optional extra
+        raise ValueError("the orca controller needs pyrvo: pip install -e '.[orca]'")
     from fepf_pymunk.orca import OrcaPilot
     if params is not None:
         raise ValueError("--params is for the fuzzy controllers")

@@ -1,0 +1,42 @@
+"""The whole benchmark suite, one script after another; each prints its figures beside
+their references measured in the same run.
+
+    python bench/run_all.py [--protocol]
+
+--protocol also times the paper's full 600-case comparison (EPF, FEPF1, FEPF2 on 2 workers;
+about 20 minutes here), by running `python -m fepf_pymunk compare --paper` into a fresh
+temporary folder.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+SCRIPTS = ["bench_fuzzy.py", "bench_loop.py", "bench_fepf.py", "bench_orca.py", "bench_ga.py", "bench_render.py"]
+
+
+def main() -> int:
+    failed = 0
+    for script in SCRIPTS:
+        print(f"\n=== {script}", flush=True)
+        failed += subprocess.run([sys.executable, str(HERE / script)]).returncode != 0
+    if "--protocol" in sys.argv:
+        print("\n=== the paper's 600-case protocol (compare --paper, 2 workers)", flush=True)
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            rc = subprocess.run([sys.executable, "-m", "fepf_pymunk", "compare", "--paper", "--workers", "2",
+                                 "--quiet", "--out", out]).returncode
+            minutes = (time.perf_counter() - t0) / 60
+        failed += rc != 0
+        print(f"{'600 cases x EPF, FEPF1, FEPF2 (1,800 flights)':<48} {minutes:7.2f} min   target 10 min   "
+              f"ratio {minutes / 10:5.2f}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
