@@ -105,7 +105,19 @@ def _nearest_uav_gap(p: np.ndarray, r: np.ndarray) -> np.ndarray:
 def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray:
     n, m = len(p), len(obstacles)
     if n * m <= DENSE_PAIRS:
-        return obstacles.clearance(p, r).min(axis=1)
+        # exact for the obstacle whose enclosing circle is nearest, then only for those whose
+        # enclosing circle is nearer than that answer: the rest cannot be closer
+        lower = norm2(p[:, None] - obstacles.bound_center[None]) - obstacles.bound_radius[None] - r[:, None]
+        first = np.argmin(lower, axis=1)
+        surf, _ = obstacles.surface_pairs(p, first, hull=False)
+        best = surf - r
+        ui, ki = np.nonzero(lower < best[:, None])
+        keep = ki != first[ui]
+        if keep.any():
+            ui, ki = ui[keep], ki[keep]
+            surf, _ = obstacles.surface_pairs(p[ui], ki, hull=False)
+            np.minimum.at(best, ui, surf - r[ui])
+        return best
     k = min(m, NEAREST_CANDIDATES)
     d, kk = obstacles.bound_tree.query(p, k=k)
     d, kk = d.reshape(n, k), kk.reshape(n, k)

@@ -60,11 +60,16 @@ def test_separations_match_dense_computation():
 
     from fepf_pymunk.simulation import separations
     rng = np.random.default_rng(11)
-    world = random_world(80, 30, seed=5)
+    for n, k in ((80, 30), (5, 8), (12, 12)):  # the k-d tree path and the small dense path
+        _check_separations(random_world(n, k, seed=5), rng, separations)
+
+
+def _check_separations(world, rng, separations):
+    n = len(world.uavs)
     r = np.array([u.radius for u in world.uavs])
     for _ in range(5):
-        p = rng.uniform(0, 300, (80, 2))
-        active = rng.uniform(size=80) < 0.8
+        p = rng.uniform(0, 300, (n, 2))
+        active = rng.uniform(size=n) < 0.8
         got = separations(p, r, active, world)
         q, rr = p[active], r[active]
         gap = np.linalg.norm(q[:, None] - q[None], axis=2) - rr[:, None] - rr[None]

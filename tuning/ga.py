@@ -149,10 +149,8 @@ def _key(genome: np.ndarray) -> str:
 
 def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings(),
         penalties: Penalties = Penalties(), mapper=None, checkpoint: Path | None = None,
-        resume: bool = False, identity: dict | None = None, include=(), progress: bool = False,
-        stop_after: int | None = None) -> RunState:
-    """Run the GA; returns the final state. ``stop_after`` ends the run after that many
-    generations of this call (for tests of resuming)."""
+        resume: bool = False, identity: dict | None = None, include=(), progress: bool = False) -> RunState:
+    """Run the GA (or continue it from ``checkpoint`` with ``resume``); returns the final state."""
     identity = identity or {}
     mapper = mapper or make_map(1)
     state = None
@@ -170,11 +168,9 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         for k, g in enumerate(include[:settings.population]):
             pop[k] = check_genome(g)
     bar = Progress(settings.generations, "GA", enabled=progress)
-    done_here = 0
     while True:
         if state is not None:  # a generation has been evaluated: stop, or breed the next one
-            finished = state.generation + 1 >= settings.generations or state.stall >= settings.stall
-            if finished or (stop_after is not None and done_here >= stop_after):
+            if state.generation + 1 >= settings.generations or state.stall >= settings.stall:
                 break
             pop = next_generation(state.population, state.fitness, settings, rng)
         t0 = time.perf_counter()
@@ -212,7 +208,6 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         state.rng_state = rng.bit_generator.state
         if checkpoint is not None:
             atomic.write_text(checkpoint, state.to_json(identity))
-        done_here += 1
         bar.update(generation + 1, f"best {state.best_fitness:.1f} mean {row['mean']:.3g}")
     bar.close()
     return state

@@ -7,6 +7,7 @@ influence range never reach Python) and handled as flat arrays, one row per pair
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -38,6 +39,14 @@ class Interactions:
 
     def __len__(self) -> int:
         return len(self.uav)
+
+
+@functools.lru_cache(maxsize=64)
+def _all_pairs(n: int) -> np.ndarray:
+    a, b = np.triu_indices(n, k=1)
+    pairs = np.stack([a, b], axis=1)
+    pairs.flags.writeable = False
+    return pairs
 
 
 def headings(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
@@ -75,8 +84,7 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
     # UAV-UAV: centre distance below reach + both radii, both directions
     if len(act) > 1:
         if small:  # a few UAVs: every pair, no tree
-            a, b = np.triu_indices(len(act), k=1)
-            pairs = np.stack([a, b], axis=1)
+            pairs = _all_pairs(len(act))
         else:
             pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
         if len(pairs):
