@@ -61,6 +61,47 @@ in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner.
     return world, header, notes
 
 
+def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
+    """The training situations again, mirrored top to bottom and built from polygons: a
+    second training world, so that a GA trained on both does not learn circles only (the
+    paper's future work: "the training process will take into account irregular
+    obstacles"). The shapes world stays a test world."""
+    routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
+              ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
+    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in
+                 zip(routes, _draw(np.random.default_rng(TRAINING_SEED + 100), 4)))
+    obstacles = (
+        ObstacleSpec("aligned-diamond", "polygon", vertices=((88.0, 230.0), (100.0, 218.0), (112.0, 230.0), (100.0, 242.0))),
+        ObstacleSpec("beside-goal-triangle", "polygon", vertices=((256.0, 225.0), (268.0, 225.0), (262.0, 218.5))),
+        ObstacleSpec("block-north-box", "polygon", vertices=((142.0, 50.15), (158.0, 50.15), (158.0, 64.0), (142.0, 64.0))),
+        ObstacleSpec("block-south-box", "polygon", vertices=((142.0, 36.0), (158.0, 36.0), (158.0, 49.85), (142.0, 49.85))),
+        ObstacleSpec("west-pentagon", "points", vertices=((90.0, 153.0), (97.6, 147.5), (94.7, 138.5), (85.3, 138.5),
+                                                          (82.4, 147.5))),
+        ObstacleSpec("east-trapezoid", "polygon", vertices=((202.0, 137.0), (218.0, 137.0), (214.0, 152.0), (206.0, 152.0))),
+        ObstacleSpec("u-facing-uav4", "polygon", vertices=((110.0, 124.0), (130.0, 124.0), (130.0, 144.0),
+                                                           (110.0, 144.0), (110.0, 139.0), (124.0, 139.0),
+                                                           (124.0, 129.0), (110.0, 129.0))),
+    )
+    world = WorldSpec("training-polygons", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)
+    header = f"""The training situations built from polygons (a second training world; see docs/tuning.md).
+Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {TRAINING_SEED + 100}
+in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+    notes = {
+        "UAV1": "UAV1 meets a diamond exactly on its straight path (local minimum), then a goal beside a triangle (GNRON)",
+        "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
+        "UAV3": "UAV3 meets two boxes blocking symmetrically (local minimum): a 0.3 m gap on its line",
+        "UAV4": "UAV4 flies straight into the mouth of a U (only its hull keeps it out), then crosses UAV2",
+        "aligned-diamond": "local minimum: centred on UAV1's line, a corner pointing at it",
+        "beside-goal-triangle": "GNRON: 3 m from UAV1's goal",
+        "block-north-box": "symmetric blocking: 0.3 m gap, narrower than any UAV",
+        "block-south-box": "symmetric blocking: the other half of the pair",
+        "west-pentagon": "a point cloud (its hull) near the UAV2-UAV4 crossing",
+        "east-trapezoid": "near the UAV2-UAV4 crossing",
+        "u-facing-uav4": "a U-shape (concave) whose mouth faces UAV4 on its straight line",
+    }
+    return world, header, notes
+
+
 def shapes() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 60.0), (280.0, 70.0)), ("UAV2", (20.0, 240.0), (280.0, 230.0)),
               ("UAV3", (60.0, 20.0), (70.0, 280.0)), ("UAV4", (240.0, 280.0), (230.0, 20.0))]
@@ -92,7 +133,7 @@ the physics keeps the true shapes (the U stays a U). Units: m, s, m/s."""
 
 def write_all(folder: Path = WORLDS_DIR) -> list[Path]:
     paths = []
-    for make in (training, shapes):
+    for make in (training, training_polygons, shapes):
         world, header, notes = make()
         path = folder / f"{world.name}.toml"
         atomic.write_text(path, format_world(world, header, notes))

@@ -7,23 +7,31 @@ import pytest
 from conftest import WORLDS
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.controllers.blocking import blocking_pairs
-from fepf_pymunk.paperworlds import shapes, training
+from fepf_pymunk.paperworlds import shapes, training, training_polygons
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
 from fepf_pymunk.worldfile import format_world
 
 
-@pytest.mark.parametrize("make", [training, shapes])
+@pytest.mark.parametrize("make", [training, training_polygons, shapes])
 def test_committed_files_are_the_builders_output(make):
     world, header, notes = make()
     assert (WORLDS / f"{world.name}.toml").read_text() == format_world(world, header, notes)
 
 
-@pytest.mark.parametrize("controller", ["fepf1", "fepf2", "fepf-handset"])
-@pytest.mark.parametrize("name", ["training", "shapes", "head-on"])
-def test_fepf_flies_each_paper_world_to_completion(name, controller):
+@pytest.mark.parametrize("controller", ["fepf1", "fepf2"])
+@pytest.mark.parametrize("name", ["training", "training-polygons", "shapes", "head-on"])
+def test_shipped_fepf_flies_each_paper_world_cleanly(name, controller):
     world = load_world(WORLDS / f"{name}.toml")
     flight = fly(world, make_controller(controller, world))
+    assert not np.isnan(flight.arrival_time).any()
+    assert flight.contacts == []
+
+
+@pytest.mark.parametrize("name", ["training", "shapes", "head-on"])
+def test_handset_fepf_flies_the_paper_worlds_to_completion(name):
+    world = load_world(WORLDS / f"{name}.toml")
+    flight = fly(world, make_controller("fepf-handset", world))
     assert not np.isnan(flight.arrival_time).any()
     assert flight.contacts == []
 
