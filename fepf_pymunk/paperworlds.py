@@ -22,16 +22,17 @@ SHAPES_SEED = 9
 WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
 
 
-def _draw(rng: np.random.Generator, n: int) -> list[tuple[float, float]]:
-    """(radius, speed) per UAV in the paper's ranges, rounded as written."""
-    return [(round(float(rng.uniform(*RADIUS_RANGE_M)), 3), round(float(rng.uniform(*SPEED_RANGE_MPS)), 3))
-            for _ in range(n)]
+def _uavs(routes, seed: int) -> tuple[UavSpec, ...]:
+    """UAVs on (name, start, goal) routes, radius and speed drawn in the paper's ranges."""
+    rng = np.random.default_rng(seed)
+    return tuple(UavSpec(name, start, goal, round(float(rng.uniform(*RADIUS_RANGE_M)), 3),
+                         round(float(rng.uniform(*SPEED_RANGE_MPS)), 3)) for name, start, goal in routes)
 
 
 def training() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 70.0), (262.0, 70.0)), ("UAV2", (30.0, 110.0), (270.0, 200.0)),
               ("UAV3", (20.0, 250.0), (280.0, 250.0)), ("UAV4", (30.0, 200.0), (270.0, 110.0))]
-    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in zip(routes, _draw(np.random.default_rng(TRAINING_SEED), 4)))
+    uavs = _uavs(routes, TRAINING_SEED)
     obstacles = (
         ObstacleSpec("aligned", "circle", center=(100.0, 70.0), radius=12.0),
         ObstacleSpec("beside-goal", "circle", center=(262.0, 78.0), radius=5.0),
@@ -68,8 +69,7 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
     obstacles"). The shapes world stays a test world."""
     routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
               ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
-    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in
-                 zip(routes, _draw(np.random.default_rng(TRAINING_SEED + 100), 4)))
+    uavs = _uavs(routes, TRAINING_SEED + 100)
     obstacles = (
         ObstacleSpec("aligned-diamond", "polygon", vertices=((88.0, 230.0), (100.0, 218.0), (112.0, 230.0), (100.0, 242.0))),
         ObstacleSpec("beside-goal-triangle", "polygon", vertices=((256.0, 225.0), (268.0, 225.0), (262.0, 218.5))),
@@ -105,7 +105,7 @@ in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner.
 def shapes() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 60.0), (280.0, 70.0)), ("UAV2", (20.0, 240.0), (280.0, 230.0)),
               ("UAV3", (60.0, 20.0), (70.0, 280.0)), ("UAV4", (240.0, 280.0), (230.0, 20.0))]
-    uavs = tuple(UavSpec(n, s, g, r, v) for (n, s, g), (r, v) in zip(routes, _draw(np.random.default_rng(SHAPES_SEED), 4)))
+    uavs = _uavs(routes, SHAPES_SEED)
     obstacles = (
         ObstacleSpec("trapezoid", "polygon", vertices=((135.0, 58.0), (165.0, 58.0), (158.0, 78.0), (142.0, 78.0))),
         ObstacleSpec("u-shape", "polygon", vertices=((140.0, 221.0), (170.0, 221.0), (170.0, 251.0), (140.0, 251.0),

@@ -64,18 +64,24 @@ def _strip(logbook):
     return [{k: v for k, v in row.items() if k != "seconds"} for row in logbook]
 
 
-def test_same_result_whatever_the_executor():
-    worlds = [load_world(TINY)]
-    serial = run(worlds, 2.0, 11, SETTINGS, mapper=SerialMap())
-    pool = ProcessMap(2)
+@pytest.fixture(scope="module")
+def serial_run():
+    return run([load_world(TINY)], 2.0, 11, SETTINGS, mapper=SerialMap())
+
+
+def assert_same_run(mapper, expected):
     try:
-        parallel = run(worlds, 2.0, 11, SETTINGS, mapper=pool)
+        got = run([load_world(TINY)], 2.0, 11, SETTINGS, mapper=mapper)
     finally:
-        pool.close()
-    assert np.array_equal(serial.best_genome, parallel.best_genome)
-    assert _strip(serial.logbook) == _strip(parallel.logbook)
-    other = run(worlds, 2.0, 12, SETTINGS, mapper=SerialMap())
-    assert not np.array_equal(serial.best_genome, other.best_genome)
+        mapper.close()
+    assert np.array_equal(expected.best_genome, got.best_genome)
+    assert _strip(expected.logbook) == _strip(got.logbook)
+
+
+def test_same_result_whatever_the_executor(serial_run):
+    assert_same_run(ProcessMap(2), serial_run)
+    other = run([load_world(TINY)], 2.0, 12, SETTINGS, mapper=SerialMap())
+    assert not np.array_equal(serial_run.best_genome, other.best_genome)
 
 
 def test_failing_evaluation_is_penalised_not_fatal(monkeypatch):
@@ -154,16 +160,8 @@ def test_bad_ga_options(tmp_path):
         assert len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_dask_local_cluster_gives_the_same_result():
+def test_dask_local_cluster_gives_the_same_result(serial_run):
     distributed = pytest.importorskip("distributed")
     from tuning.executors import DaskMap
-    worlds = [load_world(TINY)]
-    serial = run(worlds, 2.0, 11, SETTINGS, mapper=SerialMap())
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        mapper = DaskMap(cluster.scheduler_address)
-        try:
-            remote = run(worlds, 2.0, 11, SETTINGS, mapper=mapper)
-        finally:
-            mapper.close()
-    assert np.array_equal(serial.best_genome, remote.best_genome)
-    assert _strip(serial.logbook) == _strip(remote.logbook)
+        assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
