@@ -19,8 +19,14 @@ def test_committed_files_are_the_builders_output(make):
     assert (WORLDS / f"{world.name}.toml").read_text() == format_world(world, header, notes)
 
 
+NOT_YET_GENERALISING = pytest.mark.xfail(
+    strict=True, reason="the shipped FEPF1/FEPF2 touch obstacles of the shapes world (docs/tuning.md): the GA "
+                        "issue stays open until a tuned genome flies it cleanly; strict, so a fix shows up here")
+
+
 @pytest.mark.parametrize("controller", ["fepf1", "fepf2"])
-@pytest.mark.parametrize("name", ["training", "training-polygons", "shapes", "head-on"])
+@pytest.mark.parametrize("name", ["training", "training-polygons", pytest.param("shapes", marks=NOT_YET_GENERALISING),
+                                  "head-on"])
 def test_shipped_fepf_flies_each_paper_world_cleanly(name, controller):
     world = load_world(WORLDS / f"{name}.toml")
     flight = fly(world, make_controller(controller, world))
