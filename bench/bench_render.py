@@ -75,6 +75,8 @@ def main() -> None:
           f"at {FPS} fps, {WIDTH} px wide")
     print(f"{'pygame-ce + H.264, end to end':<40} {ours * 1e3:8.2f} ms/frame   "
           f"{'matplotlib Agg, drawing only':<30} {ref * 1e3:8.2f} ms/frame   ratio {ours / ref:5.3f}")
+    print(f"{'frames per second, end to end':<40} {1 / ours:8.1f} fps         "
+          f"{'matplotlib Agg, drawing only':<30} {1 / ref:8.1f} fps        ratio {ref / ours:5.2f}")
     print(f"{'60 s flight at 30 fps, rendered':<40} {total:8.2f} s total       ({size / 1e6:.1f} MB MP4)")
 
 
