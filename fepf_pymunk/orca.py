@@ -22,6 +22,7 @@ checked after every step.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,8 @@ class OrcaParams:
     time_horizon: float = 5.0        # [s] against other agents
     time_horizon_obst: float = 2.0   # [s] against obstacles
     corner_margin: float = 1.0       # [m] waypoints sit this far outside the inflated corners
+    replan_s: float = 0.5            # [s] a UAV's route is planned again at most this often
+    plan_routes: bool = True         # False: always head straight for the goal (plain ORCA)
     threshold: float = Uncertainty().tau1  # [m] tau: half of it is added to each ORCA radius
 
 
@@ -97,6 +100,7 @@ class OrcaSpace:
         self.contacts: list[Contact] = []
         self._touching: set[tuple[int, int]] = set()
         self._steps = 0
+        self.orca_seconds = 0.0
         self._build_corners()
 
     # --- the route around obstacles ----------------------------------------------------
@@ -123,7 +127,7 @@ class OrcaSpace:
         path to it through the inflated corners."""
         p = self.positions[i]
         r = float(self.orca_radii[i])
-        if not len(self.corners) or self._visible(p, goal, r):
+        if not self.params.plan_routes or not len(self.corners) or self._visible(p, goal, r):
             return goal
         m = len(self.corners)
         g = np.zeros((m + 2, m + 2))
@@ -145,7 +149,9 @@ class OrcaSpace:
     def step(self, preferred: np.ndarray, dt: float) -> None:
         for i in np.flatnonzero(self.active):
             self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
+        t0 = time.perf_counter()
         self.sim.do_step()
+        self.orca_seconds += time.perf_counter() - t0  # ORCA's own (C++) work, for benchmarks
         self._steps += 1
         self.time = self._steps * dt
         for i in np.flatnonzero(self.active):
@@ -190,6 +196,7 @@ class OrcaPilot:
     params: OrcaParams = OrcaParams()
     name: str = "orca"
     engine: OrcaSpace | None = None
+    _routes: dict | None = None
 
     @property
     def threshold(self) -> float:
@@ -197,12 +204,19 @@ class OrcaPilot:
 
     def make_engine(self, world: WorldSpec) -> OrcaSpace:
         self.engine = OrcaSpace(world, self.params)
+        self._routes = {}  # UAV -> (when planned [s], waypoint)
         return self.engine
 
     def __call__(self, obs) -> np.ndarray:
         pref = np.zeros_like(obs.positions)
+        if self._routes is None:
+            self._routes = {}
         for i in np.flatnonzero(obs.active):
-            target = self.engine.waypoint(int(i), obs.goals[i])
+            planned = self._routes.get(int(i))
+            if planned is None or obs.time - planned[0] >= self.params.replan_s - 1e-9:
+                planned = (obs.time, self.engine.waypoint(int(i), obs.goals[i]))
+                self._routes[int(i)] = planned
+            target = planned[1]
             d = target - obs.positions[i]
             dist = float(np.hypot(d[0], d[1]))
             if dist > 1e-9:
