@@ -184,8 +184,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                           goals=goals, active=air.active.copy(), obstacles=world.obstacle_set, size=world.size)
         forces = np.asarray(controller(obs), dtype=float)
         t1 = _time.perf_counter()
-        before = air.positions.copy()
-        flying = air.active.copy()
+        before, flying = obs.positions, obs.active  # copies taken for the observation
         air.step(forces, world.dt)
         t2 = _time.perf_counter()
         clock["controller"] += t1 - t0

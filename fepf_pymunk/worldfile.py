@@ -26,18 +26,18 @@ def format_world(world: WorldSpec, header: str = "", notes: dict[str, str] | Non
               f"dt = {world.dt!r}    # control period [s]", f"max_time = {world.max_time!r}    # [s]",
               f"goal_tolerance = {world.goal_tolerance!r}    # [m]"]
     for u in world.uavs:
-        lines.append("")
-        if u.name in notes:
-            lines.append(f"# {notes[u.name]}")
-        lines += ["[[uav]]", f"name = {json.dumps(u.name)}", f"start = {_pair(u.start, digits)}",
-                  f"goal = {_pair(u.goal, digits)}", f"radius = {_num(u.radius, digits)}    # [m]",
-                  f"speed = {_num(u.speed, digits)}    # [m/s]"]
+        lines += _entry("uav", u.name, notes, [f"start = {_pair(u.start, digits)}", f"goal = {_pair(u.goal, digits)}",
+                                               f"radius = {_num(u.radius, digits)}    # [m]",
+                                               f"speed = {_num(u.speed, digits)}    # [m/s]"])
     for o in world.obstacles:
-        lines.append("")
-        if o.name in notes:
-            lines.append(f"# {notes[o.name]}")
-        lines += ["[[obstacle]]", f"name = {json.dumps(o.name)}", _shape(o, digits)]
+        lines += _entry("obstacle", o.name, notes, [_shape(o, digits)])
     return "\n".join(lines) + "\n"
+
+
+def _entry(table: str, name: str, notes: dict[str, str], body: list[str]) -> list[str]:
+    """One [[table]] entry, after a blank line and its note, if any."""
+    note = [f"# {notes[name]}"] if name in notes else []
+    return ["", *note, f"[[{table}]]", f"name = {json.dumps(name)}", *body]
 
 
 def _shape(o: ObstacleSpec, digits: int) -> str:
