@@ -130,6 +130,52 @@ def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray
     return best
 
 
+SEPARATION_CHUNK_ROWS = 50_000  # (step, UAV) rows measured against the obstacles at once
+
+
+def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
+                       world: WorldSpec) -> np.ndarray:
+    """``separations`` for every step of a flight at once: (T+1, N) from positions (T+1, N, 2)
+    and the (T+1, N) mask of who was flying. Measured after the flight, because nothing in
+    it steers; the same exact per-pair gaps and minima as step-by-step, bit for bit (tested),
+    without a few dozen small numpy calls per step."""
+    steps, n = active.shape
+    out = np.full((steps, n), np.inf)
+    if not active.any():
+        return out
+    best = np.full((steps, n), np.inf)
+    if n > 1:
+        if n * n <= DENSE_PAIRS:
+            gap = norm2(positions[:, :, None] - positions[:, None]) - radii[:, None] - radii[None]
+            pair_on = active[:, :, None] & active[:, None, :]
+            pair_on[:, np.arange(n), np.arange(n)] = False
+            best = np.where(pair_on, gap, np.inf).min(axis=2)
+        else:
+            for t in range(steps):
+                idx = np.flatnonzero(active[t])
+                if len(idx) > 1:
+                    best[t, idx] = _nearest_uav_gap(positions[t, idx], radii[idx])
+    obstacles = world.obstacle_set
+    t_of, i_of = np.nonzero(active)
+    if len(obstacles):
+        for lo in range(0, len(t_of), SEPARATION_CHUNK_ROWS):
+            t, i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
+            best[t, i] = np.minimum(best[t, i], _nearest_obstacle_gap(positions[t, i], radii[i], obstacles))
+    out[t_of, i_of] = np.maximum(best[t_of, i_of], 0.0)
+    return out
+
+
+def threshold_entries(sep: np.ndarray, active: np.ndarray, threshold: float) -> np.ndarray:
+    """Entries of each UAV into the threshold (N,): below it at the start, or a flying
+    step below it after a step above it; a UAV that stops flying keeps its last state."""
+    below = sep < threshold
+    steps = np.arange(len(sep))[:, None]
+    last = np.maximum.accumulate(np.where(active, steps, 0), axis=0)  # last flying step so far
+    prev = np.take_along_axis(below, np.vstack([np.zeros((1, sep.shape[1]), dtype=int), last[:-1]]), axis=0)
+    entering = active[1:] & below[1:] & ~prev[1:]
+    return below[0].astype(int) + entering.sum(axis=0)
+
+
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
         give_up_after: float | None = None) -> Flight:
@@ -164,11 +210,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     active_log[0] = air.active
     arrival = np.full(n, np.nan)
     path = np.zeros(n)
-    min_sep = separations(air.positions, radii, air.active, world)
-    sep_log = np.full(max_steps + 1, np.inf)
-    sep_log[0] = min_sep.min()
-    below = min_sep < threshold
-    violations = below.astype(int)
+    flying_log = np.zeros((max_steps + 1, n), dtype=bool)  # who flew into each sample
+    flying_log[0] = air.active
     inside = np.ones(n, dtype=bool)
     exits: list[RegionExit] = []
 
@@ -192,12 +235,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         step += 1
         now = air.positions
         path[flying] += norm2(now[flying] - before[flying])
-        sep = separations(now, radii, flying, world)
-        sep_log[step] = sep.min()
-        min_sep = np.minimum(min_sep, sep)
-        now_below = sep < threshold
-        violations += flying & now_below & ~below   # entries into the threshold
-        below = np.where(flying, now_below, below)
+        flying_log[step] = flying
         in_region = (now[:, 0] >= 0) & (now[:, 0] <= w) & (now[:, 1] >= 0) & (now[:, 1] <= h)
         for i in np.flatnonzero(flying & inside & ~in_region):
             exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
@@ -221,11 +259,14 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         if gave_up:
             break
 
+    sep = separation_history(positions[:step + 1], radii, flying_log[:step + 1], world)
+    min_sep = sep.min(axis=0)
+    violations = threshold_entries(sep, flying_log[:step + 1], threshold)
     return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
                   times=times[:step + 1], positions=positions[:step + 1],
                   velocities=velocities[:step + 1], active=active_log[:step + 1],
                   arrival_time=arrival, path_length=path,
-                  separation_log=sep_log[:step + 1],
+                  separation_log=sep.min(axis=1),
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock,

@@ -77,3 +77,39 @@ def _check_separations(world, rng, separations):
         dense = np.maximum(np.minimum(gap.min(axis=1), world.obstacle_set.clearance(q, rr).min(axis=1)), 0)
         assert np.allclose(got[active], dense)
         assert np.isinf(got[~active]).all()
+
+
+def _step_by_step_metrics(flight, world, threshold):
+    """The metrics as the loop once measured them: one ``separations`` call per step."""
+    from fepf_pymunk.simulation import separations
+    r = np.array([u.radius for u in world.uavs])
+    flying = np.vstack([flight.active[:1], flight.active[:-1]])  # who flew into each sample
+    min_sep = separations(flight.positions[0], r, flying[0], world)
+    log = [min_sep.min()]
+    below = min_sep < threshold
+    entries = below.astype(int)
+    for t in range(1, len(flight.times)):
+        sep = separations(flight.positions[t], r, flying[t], world)
+        log.append(sep.min())
+        min_sep = np.minimum(min_sep, sep)
+        now_below = sep < threshold
+        entries += flying[t] & now_below & ~below
+        below = np.where(flying[t], now_below, below)
+    return np.where(np.isinf(min_sep), np.nan, min_sep), np.array(log), entries
+
+
+def test_after_flight_metrics_equal_step_by_step_bit_for_bit():
+    import sys
+    sys.path.insert(0, str(WORLDS.parent / "bench"))
+    from common import random_world
+    cases = [(load_world(WORLDS.parent / "tests" / "worlds" / "crossing4.toml"), "direct", 2.0),
+             (load_world(WORLDS / "shapes.toml"), "fepf-handset", 2.0),
+             (random_world(24, 10, seed=3), "direct", 4.0),  # past the dense sizes: the k-d tree paths
+             (random_world(6, 4, seed=2), "direct", 120.0)]  # most start inside the threshold
+    for world, controller, tau in cases:
+        flight = fly(world, make_controller(controller, world), threshold=tau)
+        min_sep, log, entries = _step_by_step_metrics(flight, world, tau)
+        assert flight.min_separation.tobytes() == min_sep.tobytes()
+        assert flight.separation_log.tobytes() == log.tobytes()
+        assert flight.threshold_violations.tolist() == entries.tolist()
+        assert entries.sum() > 0 or controller != "direct"  # the direct flights do enter tau
