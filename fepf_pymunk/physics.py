@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.batch as batch
+from pymunk._chipmunk import lib as _cp  # the compiled Chipmunk pymunk itself calls
 
 from fepf_pymunk.geometry import triangulate
 from fepf_pymunk.world import WorldSpec
@@ -36,12 +37,22 @@ class Contact:
 
 
 def _speed_limit(speed: float):
+    """Chipmunk's own velocity integration, then the cap. It runs once per body per
+    substep, so it talks to Chipmunk directly (pymunk's ``lib``) instead of through
+    ``Vec2d`` properties: the same arithmetic as ``update_velocity`` + ``velocity`` +
+    ``Vec2d.length`` + ``v * k``, bit for bit (tested), in half the time."""
+    update, get, set_ = _cp.cpBodyUpdateVelocity, _cp.cpBodyGetVelocity, _cp.cpBodySetVelocity
+    sqrt = math.sqrt
+
     def velocity_func(body: pymunk.Body, gravity, damping, dt):
-        pymunk.Body.update_velocity(body, gravity, damping, dt)
-        v = body.velocity
-        norm = v.length
+        b = body._body
+        update(b, gravity, damping, dt)
+        v = get(b)
+        x, y = v.x, v.y
+        norm = sqrt(x**2 + y**2)
         if norm > speed:
-            body.velocity = v * (speed / norm)
+            k = speed / norm
+            set_(b, (x * k, y * k))
     return velocity_func
 
 

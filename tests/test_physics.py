@@ -108,3 +108,37 @@ class _Push:
 def test_substeps_follow_speed(write_world):
     world = load_world(write_world(world_text(one_uav((20.0, 30.0), (250.0, 270.0), speed=7.5))))
     assert AirSpace(world).substeps == 4  # 7.5 m/s * 0.05 s = 0.375 m -> at most 0.1 m a substep
+
+
+def test_speed_cap_is_pymunks_own_arithmetic_bit_for_bit():
+    """The lean velocity function equals update_velocity + Vec2d's length and scaling."""
+    import math
+
+    import pymunk
+
+    from fepf_pymunk.physics import _speed_limit
+
+    def reference(speed):
+        def velocity_func(body, gravity, damping, dt):
+            pymunk.Body.update_velocity(body, gravity, damping, dt)
+            v = body.velocity
+            if v.length > speed:
+                body.velocity = v * (speed / v.length)
+        return velocity_func
+
+    rng = np.random.default_rng(3)
+    capped = 0
+    for _ in range(2000):
+        speed = float(rng.uniform(0.1, 10))
+        v0, f = tuple(rng.normal(0, 8, 2)), tuple(rng.normal(0, 300, 2))
+        gravity = pymunk.Vec2d(*rng.normal(0, 1, 2)) if rng.uniform() < 0.5 else pymunk.Vec2d(0.0, 0.0)
+        damping, dt = float(rng.uniform(0.5, 1.0)), float(rng.uniform(0.001, 0.05))
+        out = []
+        for func in (_speed_limit(speed), reference(speed)):
+            body = pymunk.Body(1.0, math.inf)
+            body.velocity, body.force = v0, f
+            func(body, gravity, damping, dt)
+            out.append(tuple(body.velocity))
+        assert out[0] == out[1]
+        capped += abs(math.hypot(*out[0]) - speed) < 1e-9
+    assert capped > 100  # the cap really acted in many draws
