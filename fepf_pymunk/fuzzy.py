@@ -47,6 +47,14 @@ class Partition:
         if not (self.lo <= top <= self.a < self.b < self.c < self.hi):
             raise ValueError(f"{self.name}: need lo <= low_top <= a < b < c < hi, got lo={self.lo}, "
                              f"low_top={top}, a={self.a}, b={self.b}, c={self.c}, hi={self.hi}")
+        # constants of every evaluation, computed once (the same values the formulas would give)
+        object.__setattr__(self, "_slopes", (1.0 / (self.b - self.a), 1.0 / (self.c - self.b),
+                                             1.0 / (top - self.lo) if top > self.lo else 0.0))
+        p = self.corners()
+        p.flags.writeable = False
+        u, v = np.array([self.a, self.b]), np.array([self.b, self.c])
+        object.__setattr__(self, "_clip", (p[:, 0], p[:, 3], p[:, 1] - p[:, 0], p[:, 3] - p[:, 2], p[:, 3] - p[:, 0],
+                                           u, v - u, 0.5 * (u + v)))
 
     def corners(self) -> np.ndarray:
         """Each term as trapezoid corners [p0, p1, p2, p3] (the triangle has p1 == p2): (3, 4)."""
@@ -57,11 +65,12 @@ class Partition:
         """Crisp values (...) -> memberships (..., 3). (minimum/maximum, not np.clip: on
         the small batches of one control step np.clip's overhead dominates.)"""
         x = np.minimum(np.maximum(np.asarray(x, dtype=float), self.lo), self.hi)
-        up1 = (x - self.a) * (1.0 / (self.b - self.a))
-        up2 = (x - self.b) * (1.0 / (self.c - self.b))
+        rise1, rise2, rise0 = self._slopes
+        up1 = (x - self.a) * rise1
+        up2 = (x - self.b) * rise2
         low = 1.0 - up1
         if self.low_top > self.lo:
-            low = np.minimum(low, (x - self.lo) * (1.0 / (self.low_top - self.lo)))
+            low = np.minimum(low, (x - self.lo) * rise0)
         out = np.stack([low, np.minimum(up1, 1.0 - up2), up2], axis=-1)
         return np.minimum(np.maximum(out, 0.0), 1.0)
 
@@ -73,21 +82,18 @@ def centroid(output: Partition, levels: np.ndarray) -> np.ndarray:
     p3 - level (p3 - p2), p3 and height ``level``; all three terms at once, (B, 3).
     """
     levels = np.asarray(levels, dtype=float)
-    p = output.corners()
-    x0, x3 = p[:, 0], p[:, 3]
-    x1 = x0 + levels * (p[:, 1] - p[:, 0])
-    x2 = x3 - levels * (p[:, 3] - p[:, 2])
-    area = (0.5 * levels * ((x3 - x0) + (x2 - x1))).sum(axis=-1)
+    x0, x3, rise, fall, width, u, span, middle = output._clip
+    x1 = x0 + levels * rise
+    x2 = x3 - levels * fall
+    area = (0.5 * levels * (width + (x2 - x1))).sum(axis=-1)
     moment = (levels * ((x1 - x0) * (x0 + 2 * x1) * (1 / 6) + (x2 - x1) * (x1 + x2) * 0.5
                         + (x3 - x2) * (2 * x2 + x3) * (1 / 6))).sum(axis=-1)
     # subtract the double-counted overlap min(g_k, g_k+1) on each crossover interval [u, v]:
     # a symmetric trapezoid of height min(level_k, level_k+1, 1/2), centred on (u + v) / 2
     h = np.minimum(np.minimum(levels[..., :-1], levels[..., 1:]), 0.5)        # (B, 2)
-    u = np.array([output.a, output.b])
-    v = np.array([output.b, output.c])
-    overlap = h * (v - u) * (1.0 - h)
+    overlap = h * span * (1.0 - h)
     area = area - overlap.sum(axis=-1)
-    moment = moment - (overlap * (0.5 * (u + v))).sum(axis=-1)
+    moment = moment - (overlap * middle).sum(axis=-1)
     fallback = 0.5 * (output.lo + output.hi)  # nothing fired: impossible on a partition
     return np.where(area > 1e-300, moment / np.where(area > 1e-300, area, 1.0), fallback)
 
