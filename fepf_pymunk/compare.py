@@ -32,6 +32,9 @@ COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_sep
 CSV_NAME = "cases.csv"
 
 
+BATCH_FLIGHTS = 64  # flights between CSV checkpoints: the workers wait for a batch's slowest flight
+
+
 def case_seed(seed: int, uavs: int, case: int) -> int:
     """Each case's generator seed: distinct for every (seed, UAV count, case)."""
     return seed * 1_000_000 + uavs * 1_000 + case
@@ -100,7 +103,7 @@ def write_rows(path: Path, rows: list[dict]) -> None:
 
 
 def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,
-                progress: bool = True, batch: int = 16) -> list[dict]:
+                progress: bool = True, batch: int = BATCH_FLIGHTS) -> list[dict]:
     out = Path(out)
     write_cases(out, uavs, cases, seed)
     path = out / CSV_NAME

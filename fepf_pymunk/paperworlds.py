@@ -1,9 +1,9 @@
-"""The paper's scenarios as world files: the training world (Fig. 5) and the various-shapes
-testing world (Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts
+"""The paper's scenarios as world files: the training world (Fig. 5), two more training
+worlds of our own (polygons; flat faces) and the various-shapes testing world (Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts
 here are chosen so that each situation really arises (checked with the controllers in
 tests/test_paperworlds.py). Radii and speeds are drawn once from a seed.
 
-    python -m fepf_pymunk.paperworlds     # rewrites worlds/training.toml and worlds/shapes.toml
+    python -m fepf_pymunk.paperworlds     # rewrites worlds/training*.toml and worlds/shapes.toml
 """
 
 from __future__ import annotations
@@ -29,6 +29,12 @@ def _uavs(routes, seed: int) -> tuple[UavSpec, ...]:
                          round(float(rng.uniform(*SPEED_RANGE_MPS)), 3)) for name, start, goal in routes)
 
 
+def _training_header(title: str, seed: int) -> str:
+    return f"""{title}
+Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {seed}
+in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+
+
 def training() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 70.0), (262.0, 70.0)), ("UAV2", (30.0, 110.0), (270.0, 200.0)),
               ("UAV3", (20.0, 250.0), (280.0, 250.0)), ("UAV4", (30.0, 200.0), (270.0, 110.0))]
@@ -43,9 +49,8 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
         ObstacleSpec("depot", "polygon", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
     )
     world = WorldSpec("training", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)  # FEPF needs ~45 s
-    header = f"""The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation in one world.
-Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {TRAINING_SEED}
-in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+    header = _training_header("The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation in one "
+                              "world.", TRAINING_SEED)
     notes = {
         "UAV1": "UAV1 meets an obstacle exactly on its straight path (local minimum), then a goal beside an obstacle (GNRON)",
         "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
@@ -63,10 +68,9 @@ in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner.
 
 
 def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
-    """The training situations again, mirrored top to bottom and built from polygons: a
-    second training world, so that a GA trained on both does not learn circles only (the
-    paper's future work: "the training process will take into account irregular
-    obstacles"). The shapes world stays a test world."""
+    """The training situations again, mirrored top to bottom and built from polygons. It
+    trained the two-world models (tuning/results/two-worlds/); the shipped ones are only
+    tested on it, a held-out world built by hand. The shapes world stays a test world."""
     routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
               ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
     uavs = _uavs(routes, TRAINING_SEED + 100)
@@ -83,9 +87,8 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
                                                            (124.0, 129.0), (110.0, 129.0))),
     )
     world = WorldSpec("training-polygons", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)
-    header = f"""The training situations built from polygons (a second training world; see docs/tuning.md).
-Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {TRAINING_SEED + 100}
-in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+    header = _training_header("The training situations built from polygons (held out from the shipped models' "
+                              "training; see docs/tuning.md).", TRAINING_SEED + 100)
     notes = {
         "UAV1": "UAV1 meets a diamond exactly on its straight path (local minimum), then a goal beside a triangle (GNRON)",
         "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
@@ -98,6 +101,38 @@ in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner.
         "west-pentagon": "a point cloud (its hull) near the UAV2-UAV4 crossing",
         "east-trapezoid": "near the UAV2-UAV4 crossing",
         "u-facing-uav4": "a U-shape (concave) whose mouth faces UAV4 on its straight line",
+    }
+    return world, header, notes
+
+
+def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
+    """Flat faces, the situations neither earlier training world has: a wall straight
+    across a UAV's line, a long face the goal presses a UAV into while it slides along it,
+    a goal 3 m in front of a flat face (GNRON against a face, not a tower) and a concave
+    notch whose mouth faces a UAV head-on. A training world (see docs/tuning.md); the
+    shapes world stays a test world: no obstacle here has its shape, size or place."""
+    routes = [("UAV1", (20.0, 250.0), (280.0, 250.0)), ("UAV2", (20.0, 168.0), (280.0, 160.0)),
+              ("UAV3", (20.0, 100.0), (262.0, 100.0)), ("UAV4", (20.0, 40.0), (280.0, 40.0))]
+    uavs = _uavs(routes, TRAINING_SEED + 200)
+    obstacles = (
+        ObstacleSpec("wall-across", "polygon", vertices=((140.0, 232.0), (146.0, 232.0), (146.0, 268.0), (140.0, 268.0))),
+        ObstacleSpec("slab-along", "polygon", vertices=((120.0, 160.0), (180.0, 160.0), (180.0, 172.0), (120.0, 172.0))),
+        ObstacleSpec("face-behind-goal", "polygon", vertices=((265.0, 85.0), (271.0, 85.0), (271.0, 115.0), (265.0, 115.0))),
+        ObstacleSpec("notch-facing-uav4", "polygon", vertices=((130.0, 22.0), (160.0, 22.0), (160.0, 58.0), (130.0, 58.0),
+                                                               (148.0, 40.0))),
+    )
+    world = WorldSpec("training-faces", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)
+    header = _training_header("Flat faces head-on, alongside and behind a goal (a training world; "
+                              "see docs/tuning.md).", TRAINING_SEED + 200)
+    notes = {
+        "UAV1": "UAV1 meets a 36 m wall square across its straight line (a flat face dead ahead)",
+        "UAV2": "UAV2 passes over a 60 m slab lying along its line; its goal, lower, presses it toward the top face",
+        "UAV3": "UAV3's goal lies 3 m in front of a flat face it approaches head-on (GNRON against a face)",
+        "UAV4": "UAV4 flies straight at the mouth of a V-shaped notch (only its hull keeps it out)",
+        "wall-across": "flat face dead ahead: centred on UAV1's line, 36 m across",
+        "slab-along": "long face alongside: UAV2's line crosses its upper part, goal below",
+        "face-behind-goal": "GNRON: its face 3 m beyond UAV3's goal",
+        "notch-facing-uav4": "concave: a V notch 18 m deep, its mouth centred on UAV4's line",
     }
     return world, header, notes
 
@@ -133,7 +168,7 @@ the physics keeps the true shapes (the U stays a U). Units: m, s, m/s."""
 
 def write_all(folder: Path = WORLDS_DIR) -> list[Path]:
     paths = []
-    for make in (training, training_polygons, shapes):
+    for make in (training, training_polygons, training_faces, shapes):
         world, header, notes = make()
         path = folder / f"{world.name}.toml"
         atomic.write_text(path, format_world(world, header, notes))

@@ -51,3 +51,22 @@ def test_bad_generator_arguments(tmp_path):
 def test_radius_draws_cover_the_range():
     radii = [u.radius for seed in range(10) for u in generate(14, seed, 0).uavs]
     assert math.isclose(min(radii), 0.2, abs_tol=0.03) and math.isclose(max(radii), 0.6, abs_tol=0.03)
+
+
+def test_committed_random_worlds_are_the_generators_output(tmp_path):
+    """worlds/random-*.toml and worlds/training-random-*.toml are what the command in their
+    first line writes, byte for byte."""
+    import re
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    files = sorted((ROOT / "worlds").glob("*random-*.toml"))
+    assert len(files) >= 3
+    for path in files:
+        command = re.match(r"# Random world: python -m fepf_pymunk (generate .*)", path.read_text().splitlines()[0])
+        assert command, path
+        out = tmp_path / path.name
+        subprocess.run([sys.executable, "-m", "fepf_pymunk", *command.group(1).split(), "-o", str(out)], check=True,
+                       cwd=ROOT, capture_output=True)
+        assert out.read_text() == path.read_text(), path

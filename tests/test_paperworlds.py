@@ -7,26 +7,21 @@ import pytest
 from conftest import WORLDS
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.controllers.blocking import blocking_pairs
-from fepf_pymunk.paperworlds import shapes, training, training_polygons
+from fepf_pymunk.paperworlds import shapes, training, training_faces, training_polygons
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
 from fepf_pymunk.worldfile import format_world
 
 
-@pytest.mark.parametrize("make", [training, training_polygons, shapes])
+@pytest.mark.parametrize("make", [training, training_polygons, training_faces, shapes])
 def test_committed_files_are_the_builders_output(make):
     world, header, notes = make()
     assert (WORLDS / f"{world.name}.toml").read_text() == format_world(world, header, notes)
 
 
-NOT_YET_GENERALISING = pytest.mark.xfail(
-    strict=True, reason="the shipped FEPF1/FEPF2 touch obstacles of the shapes world (docs/tuning.md): the GA "
-                        "issue stays open until a tuned genome flies it cleanly; strict, so a fix shows up here")
-
-
 @pytest.mark.parametrize("controller", ["fepf1", "fepf2"])
-@pytest.mark.parametrize("name", ["training", "training-polygons", pytest.param("shapes", marks=NOT_YET_GENERALISING),
-                                  "head-on"])
+@pytest.mark.parametrize("name", ["training", "training-faces", "training-random-20001", "training-random-20002",
+                                  "training-polygons", "shapes", "head-on"])  # trained on the first four
 def test_shipped_fepf_flies_each_paper_world_cleanly(name, controller):
     world = load_world(WORLDS / f"{name}.toml")
     flight = fly(world, make_controller(controller, world))
@@ -71,3 +66,25 @@ def test_shapes_world_has_the_four_shapes_and_a_concave_u():
     # UAV2's straight line enters the U's mouth: the true shape would trap it
     direct = fly(world, make_controller("direct", world))
     assert any(c.a == "UAV2" and c.b == "u-shape" for c in direct.contacts)
+
+
+def test_training_faces_world_has_the_flat_face_situations():
+    world = load_world(WORLDS / "training-faces.toml")
+    names = [o.name for o in world.obstacles]
+    assert names == ["wall-across", "slab-along", "face-behind-goal", "notch-facing-uav4"]
+    notch = world.obstacles[3]
+    assert len(notch.outline()) == 5 and len(notch.hull()) == 4  # concave: the hull hides the notch
+    uav3 = world.uavs[2]
+    face_x = min(x for x, _ in world.obstacles[2].outline())
+    assert np.isclose(face_x - uav3.goal[0], 3.0)  # GNRON: the goal 3 m in front of a face
+    # flown straight, UAV1, UAV2 and UAV4 hit the wall, the slab and the notch; UAV3 arrives
+    direct = fly(world, make_controller("direct", world))
+    assert {(c.a, c.b) for c in direct.contacts} == {("UAV1", "wall-across"), ("UAV2", "slab-along"),
+                                                      ("UAV4", "notch-facing-uav4")}
+    assert not np.isnan(direct.arrival_time[2])
+    # EPF avoids every face but never settles on the goal in front of one
+    epf = fly(world, make_controller("epf", world))
+    assert epf.contacts == [] and np.isnan(epf.arrival_time[2])
+    # APF is trapped by all four faces
+    apf = fly(world, make_controller("apf", world))
+    assert np.isnan(apf.arrival_time).all()

@@ -140,12 +140,14 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path):
 
 def test_output_file_flies_with_run_params(tmp_path):
     out = tmp_path / "tuned.toml"
-    proc = subprocess.run(ga_command(out, "--generations", "2"), cwd=ROOT, capture_output=True, text=True,
-                          timeout=600, env=dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg"))
+    seed = ROOT / "fepf_pymunk" / "data" / "fepf-default.toml"
+    proc = subprocess.run(ga_command(out, "--generations", "2", "--include", seed), cwd=ROOT, capture_output=True,
+                          text=True, timeout=600, env=dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg"))
     assert proc.returncode == 0, proc.stderr
     params = load_params(out)
     for key in ("worlds", "threshold", "seed", "generations", "best_fitness", "date", "version"):
         assert key in params.provenance
+    assert params.provenance["included"] == [str(seed)]
     assert out.with_suffix(".log.csv").exists() and out.with_suffix(".convergence.png").exists()
     flown = run_cli("run", TINY, "--controller", "fepf", "--params", out)
     assert flown.returncode == 0, flown.stderr

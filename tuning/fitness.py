@@ -33,7 +33,7 @@ class Penalties:
     obstacle_contact: float = 2.0  # per contact between a UAV and an obstacle
     out_of_region: float = 2.0     # per exit from the region
     threshold: float = 1.0         # per entry into the safety threshold tau
-    not_arrived: float = 1.0       # per UAV not at its goal by max_time
+    not_arrived: float = 2.0       # per UAV not at its goal by max_time: worse than a threshold entry
 
     def __post_init__(self):
         for key, value in asdict(self).items():

@@ -289,6 +289,7 @@ def _main(args) -> int:
         "worlds": [str(w) for w in args.world],
         "threshold": args.threshold,
         "seed": args.seed,
+        "included": list(args.include),  # genomes put into generation 0
         "generations": state.generation + 1,
         "stopped": "stall" if state.stall >= settings.stall else "generations",
         "best_fitness": state.best_fitness,
