@@ -30,8 +30,6 @@ OBSTACLES_PER_CASE = 6
 COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_separation_m", "contacts",
            "threshold_violations", "all_arrived", "sim_time_s", "wall_seconds")
 CSV_NAME = "cases.csv"
-
-
 BATCH_FLIGHTS = 64  # flights between CSV checkpoints: the workers wait for a batch's slowest flight
 
 

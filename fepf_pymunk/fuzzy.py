@@ -54,7 +54,7 @@ class Partition:
         p.flags.writeable = False
         u, v = np.array([self.a, self.b]), np.array([self.b, self.c])
         object.__setattr__(self, "_clip", (p[:, 0], p[:, 3], p[:, 1] - p[:, 0], p[:, 3] - p[:, 2], p[:, 3] - p[:, 0],
-                                           u, v - u, 0.5 * (u + v)))
+                                           v - u, 0.5 * (u + v)))
 
     def corners(self) -> np.ndarray:
         """Each term as trapezoid corners [p0, p1, p2, p3] (the triangle has p1 == p2): (3, 4)."""
@@ -82,7 +82,7 @@ def centroid(output: Partition, levels: np.ndarray) -> np.ndarray:
     p3 - level (p3 - p2), p3 and height ``level``; all three terms at once, (B, 3).
     """
     levels = np.asarray(levels, dtype=float)
-    x0, x3, rise, fall, width, u, span, middle = output._clip
+    x0, x3, rise, fall, width, span, middle = output._clip
     x1 = x0 + levels * rise
     x2 = x3 - levels * fall
     area = (0.5 * levels * (width + (x2 - x1))).sum(axis=-1)

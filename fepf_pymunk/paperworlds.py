@@ -1,6 +1,7 @@
-"""The paper's scenarios as world files: the training world (Fig. 5), two more training
-worlds of our own (polygons; flat faces) and the various-shapes testing world (Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts
-here are chosen so that each situation really arises (checked with the controllers in
+"""The paper's scenarios as world files: the training world (Fig. 5), two more worlds of our
+own (polygons, held out; flat faces, trained on) and the various-shapes testing world
+(Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts here are chosen
+so that each situation really arises (checked with the controllers in
 tests/test_paperworlds.py). Radii and speeds are drawn once from a seed.
 
     python -m fepf_pymunk.paperworlds     # rewrites worlds/training*.toml and worlds/shapes.toml
@@ -29,16 +30,19 @@ def _uavs(routes, seed: int) -> tuple[UavSpec, ...]:
                          round(float(rng.uniform(*SPEED_RANGE_MPS)), 3)) for name, start, goal in routes)
 
 
-def _training_header(title: str, seed: int) -> str:
-    return f"""{title}
+def _training_world(name: str, title: str, seed: int, routes, obstacles, notes: dict[str, str]
+                    ) -> tuple[WorldSpec, str, dict[str, str]]:
+    """A 300 m training world flown for at most 60 s (FEPF needs ~45 s), with its file header."""
+    world = WorldSpec(name, (300.0, 300.0), 0.05, 60.0, 1.0, _uavs(routes, seed), tuple(obstacles))
+    header = f"""{title}
 Written by `python -m fepf_pymunk.paperworlds`; radii and speeds drawn with seed {seed}
 in 0.2-0.6 m and 6.5-7.5 m/s. Units: m, s, m/s; origin at the lower-left corner."""
+    return world, header, notes
 
 
 def training() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 70.0), (262.0, 70.0)), ("UAV2", (30.0, 110.0), (270.0, 200.0)),
               ("UAV3", (20.0, 250.0), (280.0, 250.0)), ("UAV4", (30.0, 200.0), (270.0, 110.0))]
-    uavs = _uavs(routes, TRAINING_SEED)
     obstacles = (
         ObstacleSpec("aligned", "circle", center=(100.0, 70.0), radius=12.0),
         ObstacleSpec("beside-goal", "circle", center=(262.0, 78.0), radius=5.0),
@@ -48,9 +52,6 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
         ObstacleSpec("east-tower", "circle", center=(210.0, 155.0), radius=8.0),
         ObstacleSpec("depot", "polygon", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
     )
-    world = WorldSpec("training", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)  # FEPF needs ~45 s
-    header = _training_header("The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation in one "
-                              "world.", TRAINING_SEED)
     notes = {
         "UAV1": "UAV1 meets an obstacle exactly on its straight path (local minimum), then a goal beside an obstacle (GNRON)",
         "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
@@ -64,7 +65,8 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
         "east-tower": "static obstacles around the UAV2-UAV4 crossing",
         "depot": "static obstacles around the UAV2-UAV4 crossing",
     }
-    return world, header, notes
+    return _training_world("training", "The training scenario (the paper's Fig. 5, Sec. 4.1.1): every situation "
+                           "in one world.", TRAINING_SEED, routes, obstacles, notes)
 
 
 def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
@@ -73,7 +75,6 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
     tested on it, a held-out world built by hand. The shapes world stays a test world."""
     routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
               ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
-    uavs = _uavs(routes, TRAINING_SEED + 100)
     obstacles = (
         ObstacleSpec("aligned-diamond", "polygon", vertices=((88.0, 230.0), (100.0, 218.0), (112.0, 230.0), (100.0, 242.0))),
         ObstacleSpec("beside-goal-triangle", "polygon", vertices=((256.0, 225.0), (268.0, 225.0), (262.0, 218.5))),
@@ -86,9 +87,6 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
                                                            (110.0, 144.0), (110.0, 139.0), (124.0, 139.0),
                                                            (124.0, 129.0), (110.0, 129.0))),
     )
-    world = WorldSpec("training-polygons", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)
-    header = _training_header("The training situations built from polygons (held out from the shipped models' "
-                              "training; see docs/tuning.md).", TRAINING_SEED + 100)
     notes = {
         "UAV1": "UAV1 meets a diamond exactly on its straight path (local minimum), then a goal beside a triangle (GNRON)",
         "UAV2": "UAV2 and UAV4 cross each other mid-flight amid static obstacles (dynamic interaction)",
@@ -102,7 +100,9 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
         "east-trapezoid": "near the UAV2-UAV4 crossing",
         "u-facing-uav4": "a U-shape (concave) whose mouth faces UAV4 on its straight line",
     }
-    return world, header, notes
+    return _training_world("training-polygons", "The training situations built from polygons (held out from the shipped models' "
+                           "training; see docs/tuning.md).",
+                           TRAINING_SEED + 100, routes, obstacles, notes)
 
 
 def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
@@ -113,7 +113,6 @@ def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
     shapes world stays a test world: no obstacle here has its shape, size or place."""
     routes = [("UAV1", (20.0, 250.0), (280.0, 250.0)), ("UAV2", (20.0, 168.0), (280.0, 160.0)),
               ("UAV3", (20.0, 100.0), (262.0, 100.0)), ("UAV4", (20.0, 40.0), (280.0, 40.0))]
-    uavs = _uavs(routes, TRAINING_SEED + 200)
     obstacles = (
         ObstacleSpec("wall-across", "polygon", vertices=((140.0, 232.0), (146.0, 232.0), (146.0, 268.0), (140.0, 268.0))),
         ObstacleSpec("slab-along", "polygon", vertices=((120.0, 160.0), (180.0, 160.0), (180.0, 172.0), (120.0, 172.0))),
@@ -121,9 +120,6 @@ def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
         ObstacleSpec("notch-facing-uav4", "polygon", vertices=((130.0, 22.0), (160.0, 22.0), (160.0, 58.0), (130.0, 58.0),
                                                                (148.0, 40.0))),
     )
-    world = WorldSpec("training-faces", (300.0, 300.0), 0.05, 60.0, 1.0, uavs, obstacles)
-    header = _training_header("Flat faces head-on, alongside and behind a goal (a training world; "
-                              "see docs/tuning.md).", TRAINING_SEED + 200)
     notes = {
         "UAV1": "UAV1 meets a 36 m wall square across its straight line (a flat face dead ahead)",
         "UAV2": "UAV2 passes over a 60 m slab lying along its line; its goal, lower, presses it toward the top face",
@@ -134,7 +130,8 @@ def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
         "face-behind-goal": "GNRON: its face 3 m beyond UAV3's goal",
         "notch-facing-uav4": "concave: a V notch 18 m deep, its mouth centred on UAV4's line",
     }
-    return world, header, notes
+    return _training_world("training-faces", "Flat faces head-on, alongside and behind a goal (a training world; see docs/tuning.md).",
+                           TRAINING_SEED + 200, routes, obstacles, notes)
 
 
 def shapes() -> tuple[WorldSpec, str, dict[str, str]]:

@@ -140,10 +140,7 @@ def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndar
     it steers; the same exact per-pair gaps and minima as step-by-step, bit for bit (tested),
     without a few dozen small numpy calls per step."""
     steps, n = active.shape
-    out = np.full((steps, n), np.inf)
-    if not active.any():
-        return out
-    best = np.full((steps, n), np.inf)
+    best = np.full((steps, n), np.inf)  # stays inf where nobody is flying
     if n > 1:
         if n * n <= DENSE_PAIRS:
             gap = norm2(positions[:, :, None] - positions[:, None]) - radii[:, None] - radii[None]
@@ -161,8 +158,7 @@ def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndar
         for lo in range(0, len(t_of), SEPARATION_CHUNK_ROWS):
             t, i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
             best[t, i] = np.minimum(best[t, i], _nearest_obstacle_gap(positions[t, i], radii[i], obstacles))
-    out[t_of, i_of] = np.maximum(best[t_of, i_of], 0.0)
-    return out
+    return np.maximum(best, 0.0)
 
 
 def threshold_entries(sep: np.ndarray, active: np.ndarray, threshold: float) -> np.ndarray:
@@ -210,8 +206,6 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     active_log[0] = air.active
     arrival = np.full(n, np.nan)
     path = np.zeros(n)
-    flying_log = np.zeros((max_steps + 1, n), dtype=bool)  # who flew into each sample
-    flying_log[0] = air.active
     inside = np.ones(n, dtype=bool)
     exits: list[RegionExit] = []
 
@@ -235,16 +229,15 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         step += 1
         now = air.positions
         path[flying] += norm2(now[flying] - before[flying])
-        flying_log[step] = flying
         in_region = (now[:, 0] >= 0) & (now[:, 0] <= w) & (now[:, 1] >= 0) & (now[:, 1] <= h)
         for i in np.flatnonzero(flying & inside & ~in_region):
             exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
         inside = np.where(flying, in_region, inside)
-        arrived = flying & (norm2(now - goals) <= world.goal_tolerance)
+        dist = norm2(now - goals)
+        arrived = flying & (dist <= world.goal_tolerance)
         for i in np.flatnonzero(arrived):
             arrival[i] = air.time
             air.park(int(i))
-        dist = norm2(now - goals)
         better = dist < closest - PROGRESS_M
         closest = np.where(better, dist, closest)
         last_progress = np.where(better, air.time, last_progress)
@@ -259,9 +252,10 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         if gave_up:
             break
 
-    sep = separation_history(positions[:step + 1], radii, flying_log[:step + 1], world)
+    flew = np.vstack([active_log[:1], active_log[:step]])  # who flew into each sample
+    sep = separation_history(positions[:step + 1], radii, flew, world)
     min_sep = sep.min(axis=0)
-    violations = threshold_entries(sep, flying_log[:step + 1], threshold)
+    violations = threshold_entries(sep, flew, threshold)
     return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
                   times=times[:step + 1], positions=positions[:step + 1],
                   velocities=velocities[:step + 1], active=active_log[:step + 1],

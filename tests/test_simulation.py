@@ -1,10 +1,14 @@
 """The loop: deterministic, bit for bit; metrics agree with the trajectories."""
 
 import json
+import sys
 
 import numpy as np
 
 from conftest import WORLDS, run_cli
+
+sys.path.insert(0, str(WORLDS.parent / "bench"))
+from common import random_world  # noqa: E402  (bench/common.py: the benchmarks' random worlds)
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.metrics import summarize
 from fepf_pymunk.simulation import fly
@@ -54,10 +58,6 @@ def test_unknown_controller_is_bad_input():
 
 
 def test_separations_match_dense_computation():
-    import sys
-    sys.path.insert(0, str(WORLDS.parent / "bench"))
-    from common import random_world
-
     from fepf_pymunk.simulation import separations
     rng = np.random.default_rng(11)
     for n, k in ((80, 30), (5, 8), (12, 12)):  # the k-d tree path and the small dense path
@@ -99,9 +99,6 @@ def _step_by_step_metrics(flight, world, threshold):
 
 
 def test_after_flight_metrics_equal_step_by_step_bit_for_bit():
-    import sys
-    sys.path.insert(0, str(WORLDS.parent / "bench"))
-    from common import random_world
     cases = [(load_world(WORLDS.parent / "tests" / "worlds" / "crossing4.toml"), "direct", 2.0),
              (load_world(WORLDS / "shapes.toml"), "fepf-handset", 2.0),
              (random_world(24, 10, seed=3), "direct", 4.0),  # past the dense sizes: the k-d tree paths
