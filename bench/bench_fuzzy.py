@@ -6,6 +6,8 @@ membership functions and rules, in one run.
 The engine evaluates a batch of 10,000 input pairs per call; scikit-fuzzy is timed the
 way a controller would call it, one evaluation at a time (set inputs, compute), on
 universes of 201 input and 1001 output samples, and also in its array mode.
+The compiled inference the FEPF step runs (controllers/kernel.py: one pair at a time,
+the same arithmetic bit for bit) is timed on the same inputs.
 Target: the engine at least 1,000x faster per evaluation.
 """
 
@@ -14,6 +16,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from fepf_pymunk.controllers.kernel import infer_many, pack_fis
 from fepf_pymunk.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
 from fepf_pymunk.oracle import skfuzzy_simulation
 
@@ -26,6 +29,17 @@ def per_eval_engine(fis, x1, x2, repeats=30) -> float:
     for _ in range(repeats):
         t0 = time.perf_counter()
         fis(x1, x2)
+        best = min(best, time.perf_counter() - t0)
+    return best / len(x1)
+
+
+def per_eval_compiled(fis1, fis2, system, x1, x2, repeats=30) -> float:
+    packed = pack_fis(fis1, fis2)
+    infer_many(x1, x2, *packed, system)  # compile, or load from the cache
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        infer_many(x1, x2, *packed, system)
         best = min(best, time.perf_counter() - t0)
     return best / len(x1)
 
@@ -48,8 +62,8 @@ def per_eval_skfuzzy_array(sim, x1, x2, n=2000) -> float:
 def main() -> None:
     rng = np.random.default_rng(0)
     print(f"{'figure':<56} {'ours [us]':>10} {'skfuzzy [us]':>13} {'speed-up':>9}")
-    for name, fis in (("FIS-1 (attractive)", attractive_fis(DEFAULT_GENOME)),
-                      ("FIS-2 (repulsive)", repulsive_fis(DEFAULT_GENOME))):
+    fis1, fis2 = attractive_fis(DEFAULT_GENOME), repulsive_fis(DEFAULT_GENOME)
+    for system, (name, fis) in enumerate((("FIS-1 (attractive)", fis1), ("FIS-2 (repulsive)", fis2))):
         a, b = fis.inputs
         x1 = rng.uniform(a.lo, a.c * 1.5, BATCH)
         x2 = rng.uniform(b.lo, min(b.hi, b.c * 1.5), BATCH)
@@ -61,6 +75,9 @@ def main() -> None:
               f"{scalar / ours:>8.0f}x")
         print(f"{name + ', batch 10,000 vs skfuzzy array mode':<56} {ours * 1e6:>10.3f} {array * 1e6:>13.1f} "
               f"{array / ours:>8.0f}x")
+        compiled = per_eval_compiled(fis1, fis2, system, x1, x2)
+        print(f"{name + ', compiled, one pair at a time':<56} {compiled * 1e6:>10.3f} {scalar * 1e6:>13.1f} "
+              f"{scalar / compiled:>8.0f}x")
 
 
 if __name__ == "__main__":

@@ -56,8 +56,8 @@ class Ellipse:
         ty = np.full(px.shape, np.sqrt(0.5))
         for _ in range(iterations):
             x, y = a * tx, b * ty
-            ex = (a * a - b * b) * tx ** 3 / a
-            ey = (b * b - a * a) * ty ** 3 / b
+            ex = (a * a - b * b) * (tx * tx * tx) / a  # products, not pow: libm-free, so compiled code agrees
+            ey = (b * b - a * a) * (ty * ty * ty) / b
             rx, ry = x - ex, y - ey
             qx, qy = px - ex, py - ey
             r = np.hypot(rx, ry)

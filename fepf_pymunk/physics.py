@@ -181,3 +181,6 @@ class AirSpace:
             self.active[i] = False
             self.velocities[i] = 0.0
             self.space.remove(self.bodies[i], self.shapes[i])
+            # the space's body order changed: map the batch rows again, or the next step would
+            # hand the parked UAV's force row to whichever body took its place
+            self.read_state()

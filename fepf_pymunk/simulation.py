@@ -48,7 +48,7 @@ class Flight:
     threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
     gave_up: bool = False      # ended early by give_up_after
     seed: int | None = None
-    clock: dict = field(default_factory=dict)  # wall seconds in "controller" and "physics" (pymunk)
+    clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
     extra: dict = field(default_factory=dict)
 
     @property
@@ -209,21 +209,23 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     inside = np.ones(n, dtype=bool)
     exits: list[RegionExit] = []
 
-    clock = {"controller": 0.0, "physics": 0.0}
+    clock = {"observe": 0.0, "controller": 0.0, "physics": 0.0}
     closest = norm2(air.positions - goals)        # best goal distance so far [m]
     last_progress = np.zeros(n)                    # when each UAV last beat it by PROGRESS_M [s]
     gave_up = False
     step = 0
     while step < max_steps and air.active.any():
-        t0 = _time.perf_counter()
+        t_obs = _time.perf_counter()
         obs = Observation(time=air.time, dt=world.dt, positions=air.positions.copy(),
                           velocities=air.velocities.copy(), radii=radii, speeds=speeds, masses=masses,
                           goals=goals, active=air.active.copy(), obstacles=world.obstacle_set, size=world.size)
+        t0 = _time.perf_counter()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = _time.perf_counter()
         before, flying = obs.positions, obs.active  # copies taken for the observation
         air.step(forces, world.dt)
         t2 = _time.perf_counter()
+        clock["observe"] += t0 - t_obs
         clock["controller"] += t1 - t0
         clock["physics"] += t2 - t1
         step += 1

@@ -142,3 +142,21 @@ def test_speed_cap_is_pymunks_own_arithmetic_bit_for_bit():
         assert out[0] == out[1]
         capped += abs(math.hypot(*out[0]) - speed) < 1e-9
     assert capped > 100  # the cap really acted in many draws
+
+
+def test_a_parked_uavs_force_row_reaches_nobody():
+    """Parking reorders pymunk's bodies; the force rows must follow (they once did not, and
+    for one step after each arrival a neighbour flew with the parked UAV's force)."""
+    world = load_world("worlds/training.toml")
+    epf = make_controller("epf", world)
+
+    def leaky(value):
+        def controller(obs):
+            forces = epf(obs).copy()
+            forces[~obs.active] = value  # rows the loop promises to ignore
+            return forces
+        return controller
+
+    quiet, loud = fly(world, leaky(0.0)), fly(world, leaky(1000.0))
+    assert np.isfinite(quiet.arrival_time).sum() >= 2  # UAVs did park while others flew
+    assert np.array_equal(quiet.positions, loud.positions)

@@ -12,8 +12,9 @@ import numpy as np
 
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
-from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
-                                            find_interactions, total_field)
+from fepf_pymunk.controllers.fields import (ALPHA, KIND_MERGED, KIND_UAV, STILL_MPS, Interactions,
+                                            field_to_force, find_interactions, total_field)
+from fepf_pymunk.controllers.kernel import KernelData
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
@@ -37,19 +38,31 @@ class Fepf:
     blocking: tuple[BlockingPair, ...] = ()
     name: str = "fepf"
     params: FepfParams | None = field(default=None, repr=False, compare=False)
+    kernel: KernelData | None = field(default=None, repr=False, compare=False)  # compiled step for this world
 
     @classmethod
     def build(cls, world: WorldSpec, params: FepfParams, name: str = "fepf",
               symmetric_blocking: bool = True) -> "Fepf":
         tau = params.threshold_m
         pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
-        return cls(attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome),
-                   tau, pairs, name, params)
+        fis1, fis2, reach = attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome)
+        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius, ALPHA,
+                                  still=STILL_MPS)
+        return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)
 
     def interactions(self, obs: Observation) -> Interactions:
         return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking)
 
     def __call__(self, obs: Observation) -> np.ndarray:
+        """The compiled step (controllers/kernel.py) when built for these obstacles, else the
+        numpy reference below; the two do the same arithmetic in the same order (tested)."""
+        k = self.kernel
+        if k is not None and obs.obstacles is k.obstacles:
+            return k.forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals, obs.active)
+        return self.reference(obs)
+
+    def reference(self, obs: Observation) -> np.ndarray:
+        """The step in numpy: the readable definition the compiled one is tested against."""
         goal, vel = fis_inputs_attractive(obs)
         m_a = self.fis1(goal, vel)
         inter = self.interactions(obs)

@@ -1,0 +1,472 @@
+"""The FEPF control step compiled (numba): the same arithmetic as the numpy reference
+(``fields.find_interactions`` + ``MamdaniFIS`` + ``total_field`` + ``steer_force``), in
+the same order, one pass per UAV instead of ~60 numpy calls per step.
+
+Why compiled: at 14 UAVs the numpy step is ~0.4 ms of fixed call overhead, 30x a C++
+ORCA step. Why the same order: sums of a UAV's pushes run UAVs, then obstacles, then
+merged ellipses, each by index, exactly as the reference's canonical sort, so the two
+agree bit for bit wherever they call the same libm (tested with the reference's
+``arctan2`` swapped for libm's; numpy's own arctan2 is SIMD code that can differ in the
+last bit, see docs/performance.md).
+
+Neighbour search: UAVs through a uniform grid rebuilt each step (a counting sort);
+static obstacles through a grid built once per world, each cell listing (in index
+order) the obstacles whose enclosing circle comes within ``reach + max radius`` of it.
+Both grids only pre-select; the exact clearance test decides, as in the reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S
+from fepf_pymunk.fuzzy import MamdaniFIS, Partition
+from fepf_pymunk.obstacles import ObstacleSet
+
+GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
+GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
+PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
+
+# rows of the constants vector handed to the kernel
+C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED = range(8)
+C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(8, 14)
+N_CONSTS = 14
+
+
+def pack_partition(p: Partition) -> np.ndarray:
+    """lo, hi, a, b, rise1, rise2, low_top, rise0: what ``Partition.memberships`` uses."""
+    rise1, rise2, rise0 = p._slopes
+    return np.array([p.lo, p.hi, p.a, p.b, rise1, rise2, p.low_top, rise0])
+
+
+def pack_output(p: Partition) -> np.ndarray:
+    """x0[3], x3[3], rise[3], fall[3], width[3], span[2], middle[2], fallback: what ``centroid`` uses."""
+    x0, x3, rise, fall, width, span, middle = p._clip
+    return np.concatenate([x0, x3, rise, fall, width, span, middle, [0.5 * (p.lo + p.hi)]])
+
+
+def pack_fis(fis1: MamdaniFIS, fis2: MamdaniFIS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    inputs = np.stack([pack_partition(p) for p in (*fis1.inputs, *fis2.inputs)])   # (4, 8)
+    outputs = np.stack([pack_output(fis1.output), pack_output(fis2.output)])        # (2, 20)
+    rules = np.stack([fis1.rules.ravel(), fis2.rules.ravel()]).astype(np.int64)     # (2, 9)
+    return inputs, outputs, rules
+
+
+def obstacle_grid(obstacles: ObstacleSet, reach: float, max_radius: float
+                  ) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, int, int]]:
+    """CSR lists (start, items) of the obstacles each grid cell can see, and the grid's
+    origin, cell size [m] and shape. A UAV anywhere in a cell is within ``reach`` of an
+    obstacle's enclosing circle only if the obstacle is listed there; outside the grid
+    it is within reach of none."""
+    k = len(obstacles)
+    if k == 0:
+        return np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64), (0.0, 0.0, 1.0, 1, 1)
+    centre, radius = obstacles.bound_center, obstacles.bound_radius
+    margin = 1e-6 * (1.0 + reach)          # [m] rounding guard: the cells only pre-select
+    span = radius + reach + max_radius + margin
+    lo, hi = (centre - span[:, None]).min(axis=0), (centre + span[:, None]).max(axis=0)
+    cell = max(reach + 2 * max_radius, GRID_MIN_CELL_M)
+    while math.ceil((hi[0] - lo[0]) / cell) * math.ceil((hi[1] - lo[1]) / cell) > GRID_MAX_CELLS:
+        cell *= 2
+    nx, ny = max(1, math.ceil((hi[0] - lo[0]) / cell)), max(1, math.ceil((hi[1] - lo[1]) / cell))
+    members: list[list[int]] = [[] for _ in range(nx * ny)]
+    for o in range(k):  # once per world
+        x0, x1 = (centre[o, 0] - span[o] - lo[0]) / cell, (centre[o, 0] + span[o] - lo[0]) / cell
+        y0, y1 = (centre[o, 1] - span[o] - lo[1]) / cell, (centre[o, 1] + span[o] - lo[1]) / cell
+        for cx in range(max(0, int(x0)), min(nx - 1, int(x1)) + 1):
+            for cy in range(max(0, int(y0)), min(ny - 1, int(y1)) + 1):
+                # keep the cell if its nearest point is within span of the centre
+                px = min(max(centre[o, 0], lo[0] + cx * cell), lo[0] + (cx + 1) * cell)
+                py = min(max(centre[o, 1], lo[1] + cy * cell), lo[1] + (cy + 1) * cell)
+                if math.hypot(px - centre[o, 0], py - centre[o, 1]) <= span[o]:
+                    members[cy * nx + cx].append(o)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    start[1:] = np.cumsum([len(m) for m in members])
+    items = np.array([o for m in members for o in m], dtype=np.int64)
+    return start, items, (float(lo[0]), float(lo[1]), float(cell), nx, ny)
+
+
+@dataclass(frozen=True)
+class KernelData:
+    """Everything about a world and a genome the kernel needs, packed once at build."""
+
+    obstacles: ObstacleSet
+    arrays: tuple
+
+    @classmethod
+    def build(cls, obstacles: ObstacleSet, fis1: MamdaniFIS, fis2: MamdaniFIS, reach: float, threshold: float,
+              blocking, max_radius: float, alpha: float, rotated: bool = True,
+              response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
+              still: float = 1e-3) -> "KernelData":
+        circle_row, poly_row = obstacles._rows
+        # obstacle k: (is circle, row among circles or polygons)
+        kind = np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)], axis=1).astype(np.int64)
+        circles = np.concatenate([obstacles.circle_center.reshape(-1, 2),
+                                  obstacles.circle_radius.reshape(-1, 1)], axis=1)
+        bound = np.concatenate([obstacles.bound_center.reshape(-1, 2), obstacles.bound_radius.reshape(-1, 1)], axis=1)
+        hull_a, hull_b = (np.ascontiguousarray(h, dtype=float).reshape(len(obstacles.hulls), -1, 2)
+                          if len(obstacles.hulls) else np.zeros((0, 1, 2)) for h in (obstacles.hulls.a, obstacles.hulls.b))
+        # blocking pair b: first, second, gap, centre x, y, semi-axes a, b, cos, sin of its angle
+        ell = np.array([[p.first, p.second, p.gap, *p.ellipse.center, p.ellipse.semi_major, p.ellipse.semi_minor,
+                         np.cos(p.ellipse.angle), np.sin(p.ellipse.angle)] for p in blocking],
+                       dtype=float).reshape(-1, 9)
+        fis_in, fis_out, rules = pack_fis(fis1, fis2)
+        start, items, (gx, gy, cell, nx, ny) = obstacle_grid(obstacles, reach, max_radius)
+        consts = np.zeros(N_CONSTS)
+        consts[[C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED]] = (
+            reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still, float(rotated))
+        consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
+        return cls(obstacles, (kind, circles, bound, hull_a, hull_b, ell, start, items, fis_in, fis_out, rules, consts))
+
+    def forces(self, positions, velocities, radii, speeds, masses, goals, active) -> np.ndarray:
+        return fepf_forces(positions, velocities, radii, speeds, masses, goals, active, *self.arrays)
+
+
+# ---------------------------------------------------------------- the compiled part
+# np.minimum / np.maximum semantics (the first argument wins ties), no NaN handling needed
+
+
+@njit(cache=True)
+def _min(a, b):
+    return a if a <= b else b
+
+
+@njit(cache=True)
+def _max(a, b):
+    return a if a >= b else b
+
+
+@njit(cache=True)
+def _memberships(x, p, row):
+    """Partition.memberships for one value: the three memberships of partition ``p[row]``."""
+    lo, a, b = p[row, 0], p[row, 2], p[row, 3]
+    x = _min(_max(x, lo), p[row, 1])
+    up1 = (x - a) * p[row, 4]
+    up2 = (x - b) * p[row, 5]
+    low = 1.0 - up1
+    if p[row, 6] > lo:
+        low = _min(low, (x - lo) * p[row, 7])
+    return (_min(_max(low, 0.0), 1.0), _min(_max(_min(up1, 1.0 - up2), 0.0), 1.0), _min(_max(up2, 0.0), 1.0))
+
+
+@njit(cache=True)
+def _infer(x1, x2, fis_in, fis_out, rules, system):
+    """MamdaniFIS.__call__ for one input pair of system 0 (FIS-1) or 1 (FIS-2): fire (min),
+    cut levels (max), exact centroid."""
+    a0, a1, a2 = _memberships(x1, fis_in, 2 * system)
+    b0, b1, b2 = _memberships(x2, fis_in, 2 * system + 1)
+    # cut levels: the strongest rule of each output term (np.max of strength x one-hot; the
+    # strengths are >= 0, so a term no rule fires stays at 0)
+    l0 = l1 = l2 = 0.0
+    for r in range(9):
+        a = a0 if r < 3 else (a1 if r < 6 else a2)
+        b = b0 if r % 3 == 0 else (b1 if r % 3 == 1 else b2)
+        strength = _min(a, b)
+        term = rules[system, r]
+        if term == 0:
+            l0 = _max(l0, strength)
+        elif term == 1:
+            l1 = _max(l1, strength)
+        else:
+            l2 = _max(l2, strength)
+    area = 0.0
+    moment = 0.0
+    for k in range(3):
+        x0, x3 = fis_out[system, k], fis_out[system, 3 + k]
+        rise, fall, width = fis_out[system, 6 + k], fis_out[system, 9 + k], fis_out[system, 12 + k]
+        level = l0 if k == 0 else (l1 if k == 1 else l2)
+        xa = x0 + level * rise
+        xb = x3 - level * fall
+        t_area = 0.5 * level * (width + (xb - xa))
+        t_moment = level * ((xa - x0) * (x0 + 2 * xa) * (1 / 6) + (xb - xa) * (xa + xb) * 0.5
+                            + (x3 - xb) * (2 * xb + x3) * (1 / 6))
+        if k == 0:
+            area, moment = t_area, t_moment
+        else:
+            area += t_area
+            moment += t_moment
+    h0 = _min(_min(l0, l1), 0.5)
+    h1 = _min(_min(l1, l2), 0.5)
+    ov0 = h0 * fis_out[system, 15] * (1.0 - h0)
+    ov1 = h1 * fis_out[system, 16] * (1.0 - h1)
+    area = area - (ov0 + ov1)
+    moment = moment - (ov0 * fis_out[system, 17] + ov1 * fis_out[system, 18])
+    if area > 1e-300:
+        return moment / area
+    return fis_out[system, 19]
+
+
+@njit(cache=True)
+def infer_many(x1, x2, fis_in, fis_out, rules, system):
+    """The compiled inference over arrays of input pairs, one pair at a time as a control
+    step calls it (for the tests and the fuzzy benchmark)."""
+    out = np.empty(x1.shape[0])
+    for m in range(x1.shape[0]):
+        out[m] = _infer(x1[m], x2[m], fis_in, fis_out, rules, system)
+    return out
+
+
+@njit(cache=True)
+def _ellipse_nearest(px0, py0, ell, row):
+    """Ellipse.nearest for one point and ellipse ``ell[row]``: signed distance and the nearest
+    point (world frame)."""
+    cx, cy, a, b, c, s = ell[row, 3], ell[row, 4], ell[row, 5], ell[row, 6], ell[row, 7], ell[row, 8]
+    dx, dy = px0 - cx, py0 - cy
+    q0 = c * dx + s * dy
+    q1 = -s * dx + c * dy
+    px, py = abs(q0), abs(q1)
+    tx = math.sqrt(0.5)
+    ty = math.sqrt(0.5)
+    for _ in range(4):
+        x, y = a * tx, b * ty
+        ex = (a * a - b * b) * (tx * tx * tx) / a
+        ey = (b * b - a * a) * (ty * ty * ty) / b
+        rx, ry = x - ex, y - ey
+        qx, qy = px - ex, py - ey
+        r = math.hypot(rx, ry)
+        qn = _max(math.hypot(qx, qy), 1e-300)
+        tx = _min(_max((qx * r / qn + ex) / a, 0.0), 1.0)
+        ty = _min(_max((qy * r / qn + ey) / b, 0.0), 1.0)
+        t = _max(math.hypot(tx, ty), 1e-300)
+        tx, ty = tx / t, ty / t
+    n0 = math.copysign(a * tx, q0)
+    n1 = math.copysign(b * ty, q1)
+    dist = math.hypot(q0 - n0, q1 - n1)
+    if math.hypot(q0 / a, q1 / b) < 1.0:
+        dist = -dist
+    return dist, c * n0 - s * n1 + cx, s * n0 + c * n1 + cy
+
+
+@njit(cache=True)
+def _hull_surface(px, py, hull_a, hull_b, row):
+    """PolygonBatch.surface for one point and padded polygon ``row``: signed distance, nearest point."""
+    best = np.inf
+    nx = ny = 0.0
+    crossings = 0
+    for e in range(hull_a.shape[1]):
+        ax, ay, bx, by = hull_a[row, e, 0], hull_a[row, e, 1], hull_b[row, e, 0], hull_b[row, e, 1]
+        abx, aby = bx - ax, by - ay
+        apx, apy = px - ax, py - ay
+        denom = abx * abx + aby * aby
+        t = (apx * abx + apy * aby) / (denom if denom > 0 else 1.0)
+        t = _min(_max(t, 0.0), 1.0)
+        qx, qy = ax + t * abx, ay + t * aby
+        d = math.hypot(px - qx, py - qy)
+        if d < best:  # np.argmin: the first smallest
+            best, nx, ny = d, qx, qy
+        if (ay > py) != (by > py):
+            if px < ax + (py - ay) * (bx - ax) / (by - ay):
+                crossings += 1
+    if crossings % 2 == 1:
+        best = -best
+    return best, nx, ny
+
+
+@njit(cache=True)
+def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, cos_a, sin_a, rotated,
+          fis_in, fis_out, rules):
+    """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
+    magnitude; adds m_r R (away) to ``acc``."""
+    rx, ry = tx - xi, ty - yi
+    nrm = math.hypot(rx, ry)
+    nd = nrm if nrm > 0 else 1.0
+    wx, wy = rx / nd, ry / nd
+    if d < -ri:  # inside a hull (a concave notch): out through the nearest side
+        wx, wy = -wx, -wy
+    gamma_i = math.atan2(hx * wy - hy * wx, hx * wx + hy * wy)
+    decider = gamma_i  # the faster decides; static obstacles have speed 0
+    if is_uav and not si >= sj:
+        decider = math.atan2(hjx * -wy - hjy * -wx, hjx * -wx + hjy * -wy)
+    sign = 1.0 if decider >= 0 else -1.0
+    m_r = _max(_infer(_max(d, 0.0), abs(gamma_i), fis_in, fis_out, rules, 1), 0.0)
+    ax, ay = -wx, -wy
+    if rotated:
+        s = sin_a * sign
+        ax, ay = cos_a * ax - s * ay, s * ax + cos_a * ay
+    acc[0] += m_r * ax
+    acc[1] += m_r * ay
+
+
+@njit(cache=True)
+def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
+                kind, circles, bound, hull_a, hull_b, ell, grid_start, grid_items,
+                fis_in, fis_out, rules, consts):
+    """Forces (N, 2) [N] of one FEPF step; see the module docstring."""
+    n = pos.shape[0]
+    reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
+    cos_a, sin_a, rotated = consts[C_COS], consts[C_SIN], consts[C_ROTATED] > 0.5
+    response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
+
+    # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
+    heading = np.empty((n, 2))
+    speed = np.empty(n)
+    goal_dir = np.empty((n, 2))
+    field = np.empty((n, 2))
+    r_max = 0.0
+    n_act = 0
+    for i in range(n):
+        sp = math.hypot(vel[i, 0], vel[i, 1])
+        speed[i] = sp
+        gx, gy = goals[i, 0] - pos[i, 0], goals[i, 1] - pos[i, 1]
+        gn = math.hypot(gx, gy)
+        gd = gn if gn > 0 else 1.0
+        goal_dir[i, 0], goal_dir[i, 1] = gx / gd, gy / gd
+        if sp > still:
+            vd = sp if sp > 0 else 1.0
+            heading[i, 0], heading[i, 1] = vel[i, 0] / vd, vel[i, 1] / vd
+        else:
+            heading[i, 0], heading[i, 1] = goal_dir[i, 0], goal_dir[i, 1]
+        m_a = _infer(_max(gn - radii[i], 0.0), sp, fis_in, fis_out, rules, 0) if active[i] else 0.0
+        field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
+        if active[i]:
+            n_act += 1
+            r_max = _max(r_max, radii[i])
+
+    # symmetric blocking: which active UAVs see each pair as one ellipse (fields.blocking_users)
+    n_pairs = ell.shape[0]
+    user = np.zeros((n_pairs, n), dtype=np.bool_)
+    e_clear = np.empty((n_pairs, n))
+    e_near = np.empty((n_pairs, n, 2))
+    for b in range(n_pairs):
+        for i in range(n):
+            if not active[i] or not ell[b, 2] < 2 * (radii[i] + threshold):
+                continue
+            off = math.hypot(pos[i, 0] - ell[b, 3], pos[i, 1] - ell[b, 4])
+            if not off - ell[b, 5] - radii[i] < reach:
+                continue
+            dist, qx, qy = _ellipse_nearest(pos[i, 0], pos[i, 1], ell, b)
+            if dist > radii[i] and dist - radii[i] < reach:
+                user[b, i] = True
+                e_clear[b, i] = dist - radii[i]
+                e_near[b, i, 0], e_near[b, i, 1] = qx, qy
+
+    # UAVs into a uniform grid of cells at least the UAV-UAV reach wide (counting sort, in
+    # index order, so each cell lists its UAVs ascending)
+    window = reach + 2 * r_max
+    window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
+    xmin = ymin = np.inf
+    xmax = ymax = -np.inf
+    for i in range(n):
+        if active[i]:
+            xmin, xmax = min(xmin, pos[i, 0]), max(xmax, pos[i, 0])
+            ymin, ymax = min(ymin, pos[i, 1]), max(ymax, pos[i, 1])
+    ucell = max(window, 1e-6)
+    unx, uny = 1, 1
+    if n_act and xmax - xmin < 1e12 and ymax - ymin < 1e12:  # else (absurd positions) one cell
+        while (math.floor((xmax - xmin) / ucell) + 1) * (math.floor((ymax - ymin) / ucell) + 1) > 4 * n_act + 16:
+            ucell *= 2
+        unx, uny = int((xmax - xmin) / ucell) + 1, int((ymax - ymin) / ucell) + 1
+    else:
+        ucell = np.inf
+    cell_of = np.empty(n, dtype=np.int64)
+    ustart = np.zeros(unx * uny + 1, dtype=np.int64)
+    for i in range(n):
+        if active[i]:
+            cell_of[i] = (min(int((pos[i, 1] - ymin) / ucell), uny - 1) * unx
+                          + min(int((pos[i, 0] - xmin) / ucell), unx - 1))
+            ustart[cell_of[i] + 1] += 1
+    for c in range(unx * uny):
+        ustart[c + 1] += ustart[c]
+    fill = ustart[:-1].copy()
+    uitems = np.empty(max(n_act, 1), dtype=np.int64)
+    for i in range(n):
+        if active[i]:
+            uitems[fill[cell_of[i]]] = i
+            fill[cell_of[i]] += 1
+    near_j = np.empty(max(n_act, 1), dtype=np.int64)
+    near_d = np.empty(max(n_act, 1))
+    gx0, gy0, cell = consts[C_GRID_X0], consts[C_GRID_Y0], consts[C_GRID_CELL]
+    gnx, gny = int(consts[C_GRID_NX]), int(consts[C_GRID_NY])
+    grid_radius = consts[C_GRID_RADIUS]
+    acc = np.zeros(2)
+
+    for i in range(n):
+        if not active[i]:
+            continue
+        xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
+        hx, hy, si = heading[i, 0], heading[i, 1], speed[i]
+        acc[0] = 0.0
+        acc[1] = 0.0
+        # --- other UAVs in reach: from the 3 x 3 cells around, then in index order
+        cnt = 0
+        cx, cy = cell_of[i] % unx, cell_of[i] // unx
+        for ny_ in range(max(cy - 1, 0), min(cy + 2, uny)):
+            for nx_ in range(max(cx - 1, 0), min(cx + 2, unx)):
+                c = ny_ * unx + nx_
+                for u in range(ustart[c], ustart[c + 1]):
+                    j = uitems[u]
+                    dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
+                    if j == i or abs(dx) > window or abs(dy) > window:
+                        continue
+                    lim = reach + ri + radii[j]
+                    if dx * dx + dy * dy > lim * lim * PREFILTER:  # surely out of reach: no hypot
+                        continue
+                    d = math.hypot(dx, dy) - ri - radii[j]
+                    if d < reach:
+                        w = cnt  # insertion sort by index: a handful of neighbours
+                        while w > 0 and near_j[w - 1] > j:
+                            near_j[w], near_d[w] = near_j[w - 1], near_d[w - 1]
+                            w -= 1
+                        near_j[w], near_d[w] = j, d
+                        cnt += 1
+        # pushes in the reference's canonical order: UAVs, static obstacles, merged ellipses
+        for u in range(cnt):
+            j = near_j[u]
+            _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
+                  speed[j], reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+        fx, fy = (xi - gx0) / cell, (yi - gy0) / cell
+        lo_item, hi_item = 0, 0
+        if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
+            c = int(fy) * gnx + int(fx)
+            lo_item, hi_item = grid_start[c], grid_start[c + 1]
+        everything = ri > grid_radius  # a UAV larger than the grid was built for checks every obstacle
+        if everything:
+            lo_item, hi_item = 0, bound.shape[0]
+        for u in range(lo_item, hi_item):
+            k = u if everything else grid_items[u]
+            dx, dy = xi - bound[k, 0], yi - bound[k, 1]
+            lim = reach + bound[k, 2] + ri
+            if dx * dx + dy * dy > lim * lim * PREFILTER or not math.hypot(dx, dy) - bound[k, 2] - ri < reach:
+                continue
+            dropped = False
+            for b in range(n_pairs):
+                if user[b, i] and (int(ell[b, 0]) == k or int(ell[b, 1]) == k):
+                    dropped = True
+            if dropped:
+                continue
+            row = kind[k, 1]
+            if kind[k, 0] == 1:
+                relx, rely = xi - circles[row, 0], yi - circles[row, 1]
+                nrm = math.hypot(relx, rely)
+                ux, uy = (relx / nrm, rely / nrm) if nrm > 0 else (1.0, 0.0)
+                surf = nrm - circles[row, 2]
+                tx, ty = circles[row, 0] + circles[row, 2] * ux, circles[row, 1] + circles[row, 2] * uy
+            else:
+                surf, tx, ty = _hull_surface(xi, yi, hull_a, hull_b, row)
+            d = surf - ri
+            if d < reach:
+                _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, False, 0.0, 0.0, 0.0,
+                      reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+        for b in range(n_pairs):
+            if user[b, i]:
+                _push(acc, e_clear[b, i], e_near[b, i, 0], e_near[b, i, 1], xi, yi, ri, hx, hy, si, False,
+                      0.0, 0.0, 0.0, reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+        field[i, 0] += acc[0]
+        field[i, 1] += acc[1]
+
+    # field -> desired velocity -> autopilot force (fields.field_to_force, base.steer_force)
+    out = np.empty((n, 2))
+    for i in range(n):
+        fn = math.hypot(field[i, 0], field[i, 1])
+        fd = fn if fn > 0 else 1.0
+        scale = speeds[i] * _min(fn, 1.0)
+        vx, vy = field[i, 0] / fd * scale, field[i, 1] / fd * scale
+        ax, ay = (vx - vel[i, 0]) / response, (vy - vel[i, 1]) / response
+        an = math.hypot(ax, ay)
+        k = _min(1.0, max_accel / _max(an, 1e-12))
+        out[i, 0], out[i, 1] = masses[i] * (ax * k), masses[i] * (ay * k)
+    return out

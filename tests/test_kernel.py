@@ -1,0 +1,165 @@
+"""The compiled FEPF step against the numpy reference it was written from.
+
+With the reference's arctan2 swapped for libm's (the only function the two do not share:
+numpy's is SIMD code that can differ in the last bit), every force of every step of
+whole flights must agree bit for bit; with numpy's own, to a few units in the last place.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from numba import vectorize
+
+from fepf_pymunk.controllers import fields, make_controller
+from fepf_pymunk.controllers.base import Observation
+from fepf_pymunk.controllers.kernel import obstacle_grid
+from fepf_pymunk.generator import GeneratorSettings, generate
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+WORLDS = ["worlds/training.toml", "worlds/shapes.toml", "worlds/training-faces.toml",
+          "tests/worlds/symmetric.toml", "tests/worlds/head-on.toml", "tests/worlds/gnron.toml"]
+
+
+@vectorize(["float64(float64, float64)"])
+def libm_atan2(y, x):
+    return math.atan2(y, x)
+
+
+@pytest.fixture
+def libm_reference(monkeypatch):
+    monkeypatch.setattr(fields, "signed_angle", lambda a, b: libm_atan2(
+        a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], np.einsum("...i,...i->...", a, b)))
+
+
+class Recorder:
+    """Flies on the compiled step and checks it against the reference at every step."""
+
+    def __init__(self, controller):
+        self.controller, self.name, self.threshold = controller, controller.name, controller.threshold
+        self.steps, self.rows, self.mismatches, self.worst = 0, 0, 0, 0.0
+
+    def __call__(self, obs):
+        compiled = self.controller(obs)
+        reference = self.controller.reference(obs)
+        a = obs.active
+        self.steps += 1
+        self.rows += len(self.controller.interactions(obs))
+        if not np.array_equal(compiled[a], reference[a]):
+            self.mismatches += 1
+            self.worst = max(self.worst, float(np.abs(compiled[a] - reference[a]).max()))
+        return compiled
+
+
+def big_world(n, seed=1):
+    side = 300.0 * math.sqrt(n / 14)
+    return generate(n, seed=seed, n_obstacles=round(6 * n / 14),
+                    settings=GeneratorSettings(size=side, min_spacing=min(12.0, 4 * side / (2.5 * n))))
+
+
+@pytest.mark.parametrize("path", WORLDS)
+@pytest.mark.parametrize("name", ["fepf1", "fepf2", "fepf-handset"])
+def test_compiled_step_is_the_reference_bit_for_bit(libm_reference, path, name):
+    world = load_world(path)
+    rec = Recorder(make_controller(name, world))
+    fly(world, rec)
+    assert rec.rows > 100  # the flight met obstacles and UAVs
+    assert rec.mismatches == 0, f"{rec.mismatches} of {rec.steps} steps differ (worst {rec.worst:g} N)"
+
+
+def test_compiled_step_is_the_reference_in_a_crowd(libm_reference):
+    """100 UAVs: the reference switches to k-d trees, the compiled step to its grids."""
+    world = big_world(100)
+    rec = Recorder(make_controller("fepf1", world))
+    fly(world, rec, max_time=250 * world.dt)
+    assert rec.rows > 10_000
+    assert rec.mismatches == 0
+
+
+def test_blocking_pairs_are_exercised():
+    world = load_world("worlds/training.toml")
+    controller = make_controller("fepf1", world)
+    assert controller.blocking  # the 0.3 m gap; merged-ellipse rows are compared above
+
+
+def test_compiled_step_agrees_with_numpys_arctan2_to_rounding():
+    world = load_world("worlds/training.toml")
+    rec = Recorder(make_controller("fepf1", world))
+    fly(world, rec)
+    assert rec.worst < 1e-12  # N, on forces of order 1 N
+
+
+def random_observation(world, rng, radius_scale=1.0, spread=1.0):
+    n = len(world.uavs)
+    w, h = world.size
+    centre = np.array([w, h]) / 2
+    return Observation(
+        time=0.0, dt=world.dt, positions=centre + spread * (rng.uniform(0, 1, (n, 2)) - 0.5) * [w, h],
+        velocities=rng.normal(0, 4, (n, 2)), radii=np.array([u.radius for u in world.uavs]) * radius_scale,
+        speeds=np.array([u.speed for u in world.uavs]), masses=np.ones(n),
+        goals=np.array([u.goal for u in world.uavs], dtype=float), active=rng.uniform(size=n) < 0.8,
+        obstacles=world.obstacle_set, size=world.size)
+
+
+@pytest.mark.parametrize("case", ["inside", "outside the region", "larger UAVs than built for"])
+def test_compiled_step_on_random_snapshots(libm_reference, case):
+    """Snapshots no flight produces: UAVs inside obstacles, far outside the region (and the
+    obstacle grid), and UAVs larger than the grid was built for."""
+    world = load_world("worlds/shapes.toml")
+    controller = make_controller("fepf1", world)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        obs = random_observation(world, rng, radius_scale=8.0 if case.startswith("larger") else 1.0,
+                                 spread=3.0 if case.startswith("outside") else 1.0)
+        a = obs.active
+        assert np.array_equal(controller(obs)[a], controller.reference(obs)[a])
+
+
+def test_nobody_flying_and_no_obstacles(libm_reference, write_world):
+    from conftest import world_text
+    world = load_world(write_world(world_text("""
+    [[uav]]
+    name = "a"
+    start = [20.0, 20.0]
+    goal = [200.0, 200.0]
+    radius = 0.4
+    speed = 7.0
+    """)))
+    controller = make_controller("fepf1", world)
+    obs = random_observation(world, np.random.default_rng(1))
+    assert np.array_equal(controller(obs), controller.reference(obs))
+    idle = Observation(**{**obs.__dict__, "active": np.zeros(1, dtype=bool)})
+    assert np.isfinite(controller(idle)).all()
+
+
+def test_obstacle_grid_lists_every_obstacle_within_reach():
+    """Brute force: a point sees obstacle k if its enclosing circle is within reach + radius."""
+    world = big_world(100)
+    obstacles, reach, r_max = world.obstacle_set, 30.0, world.max_radius
+    start, items, (x0, y0, cell, nx, ny) = obstacle_grid(obstacles, reach, r_max)
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-50, world.size[0] + 50, (5000, 2))
+    for p in points:
+        near = set(np.flatnonzero(np.hypot(*(p - obstacles.bound_center).T) - obstacles.bound_radius - r_max
+                                  < reach))
+        ci, cj = int(math.floor((p[0] - x0) / cell)), int(math.floor((p[1] - y0) / cell))
+        listed = set(items[start[cj * nx + ci]:start[cj * nx + ci + 1]]) if 0 <= ci < nx and 0 <= cj < ny else set()
+        assert near <= listed
+
+
+def test_compiled_inference_is_the_engine_bit_for_bit():
+    """Random genomes inside Table III's bounds, inputs across and beyond every universe."""
+    from fepf_pymunk.controllers.kernel import infer_many, pack_fis
+    from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        g = rng.uniform(LOWER, UPPER)
+        g[IS_INTEGER] = rng.integers(1, 4, IS_INTEGER.sum())
+        fis1, fis2 = attractive_fis(g), repulsive_fis(g)
+        packed = pack_fis(fis1, fis2)
+        for system, fis in enumerate((fis1, fis2)):
+            a, b = fis.inputs
+            x1 = rng.uniform(a.lo - 5, a.hi + 5, 2000)
+            x2 = rng.uniform(b.lo - 1, b.hi + 1, 2000)
+            assert np.array_equal(infer_many(x1, x2, *packed, system), fis(x1, x2))
