@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from fepf_pymunk.controllers.kernel import infer_many, pack_fis
+from fepf_pymunk.controllers.kernel import infer_many, pack_fuzzy
 from fepf_pymunk.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
 from fepf_pymunk.oracle import skfuzzy_simulation
 
@@ -34,12 +34,12 @@ def per_eval_engine(fis, x1, x2, repeats=30) -> float:
 
 
 def per_eval_compiled(fis1, fis2, system, x1, x2, repeats=30) -> float:
-    packed = pack_fis(fis1, fis2)
-    infer_many(x1, x2, *packed, system)  # compile, or load from the cache
+    packed = pack_fuzzy(fis1, fis2)
+    infer_many(x1, x2, packed, system)  # compile, or load from the cache
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        infer_many(x1, x2, *packed, system)
+        infer_many(x1, x2, packed, system)
         best = min(best, time.perf_counter() - t0)
     return best / len(x1)
 

@@ -100,7 +100,8 @@ class OrcaSpace:
         self.contacts: list[Contact] = []
         self._touching: set[tuple[int, int]] = set()
         self._steps = 0
-        self.orca_seconds = 0.0
+        self.orca_seconds = 0.0    # do_step alone [s], for benchmarks
+        self.binding_seconds = 0.0  # preferred velocities in, do_step, states out [s]
         self._build_corners()
 
     # --- the route around obstacles ----------------------------------------------------
@@ -147,6 +148,7 @@ class OrcaSpace:
 
     # --- the airspace interface ---------------------------------------------------------
     def step(self, preferred: np.ndarray, dt: float) -> None:
+        t_in = time.perf_counter()
         for i in np.flatnonzero(self.active):
             self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
         t0 = time.perf_counter()
@@ -157,6 +159,7 @@ class OrcaSpace:
         for i in np.flatnonzero(self.active):
             self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
             self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+        self.binding_seconds += time.perf_counter() - t_in  # ORCA as a Python caller pays for it
         self._detect_contacts()
 
     def _detect_contacts(self) -> None:

@@ -150,16 +150,16 @@ def test_obstacle_grid_lists_every_obstacle_within_reach():
 
 def test_compiled_inference_is_the_engine_bit_for_bit():
     """Random genomes inside Table III's bounds, inputs across and beyond every universe."""
-    from fepf_pymunk.controllers.kernel import infer_many, pack_fis
+    from fepf_pymunk.controllers.kernel import infer_many, pack_fuzzy
     from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
     rng = np.random.default_rng(11)
     for _ in range(20):
         g = rng.uniform(LOWER, UPPER)
         g[IS_INTEGER] = rng.integers(1, 4, IS_INTEGER.sum())
         fis1, fis2 = attractive_fis(g), repulsive_fis(g)
-        packed = pack_fis(fis1, fis2)
+        packed = pack_fuzzy(fis1, fis2)
         for system, fis in enumerate((fis1, fis2)):
             a, b = fis.inputs
             x1 = rng.uniform(a.lo - 5, a.hi + 5, 2000)
             x2 = rng.uniform(b.lo - 1, b.hi + 1, 2000)
-            assert np.array_equal(infer_many(x1, x2, *packed, system), fis(x1, x2))
+            assert np.array_equal(infer_many(x1, x2, packed, system), fis(x1, x2))

@@ -14,7 +14,7 @@ from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
 from fepf_pymunk.controllers.fields import (ALPHA, KIND_MERGED, KIND_UAV, STILL_MPS, Interactions,
                                             field_to_force, find_interactions, total_field)
-from fepf_pymunk.controllers.kernel import KernelData
+from fepf_pymunk.controllers.kernel import KernelData, fepf_forces
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
@@ -58,7 +58,8 @@ class Fepf:
         numpy reference below; the two do the same arithmetic in the same order (tested)."""
         k = self.kernel
         if k is not None and obs.obstacles is k.obstacles:
-            return k.forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals, obs.active)
+            return fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
+                               obs.active, *k.arrays)  # no wrapper in between: at 14 UAVs it would cost 10 %
         return self.reference(obs)
 
     def reference(self, obs: Observation) -> np.ndarray:

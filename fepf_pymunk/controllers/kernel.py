@@ -30,11 +30,14 @@ from fepf_pymunk.obstacles import ObstacleSet
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
 GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
 PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
+DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, without the grid
 
 # rows of the constants vector handed to the kernel
 C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED = range(8)
 C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(8, 14)
-N_CONSTS = 14
+C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(14, 17)  # where the enclosing circles and grid lists begin
+N_CONSTS = 17
+CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
 def pack_partition(p: Partition) -> np.ndarray:
@@ -49,11 +52,21 @@ def pack_output(p: Partition) -> np.ndarray:
     return np.concatenate([x0, x3, rise, fall, width, span, middle, [0.5 * (p.lo + p.hi)]])
 
 
-def pack_fis(fis1: MamdaniFIS, fis2: MamdaniFIS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    inputs = np.stack([pack_partition(p) for p in (*fis1.inputs, *fis2.inputs)])   # (4, 8)
-    outputs = np.stack([pack_output(fis1.output), pack_output(fis2.output)])        # (2, 20)
-    rules = np.stack([fis1.rules.ravel(), fis2.rules.ravel()]).astype(np.int64)     # (2, 9)
-    return inputs, outputs, rules
+PARAM_COLS = 20  # width of the parameter table
+
+
+def pack_fuzzy(fis1: MamdaniFIS, fis2: MamdaniFIS) -> np.ndarray:
+    """Both fuzzy systems as one (8, 20) table: rows 0-3 the input partitions (GOALDIST,
+    VELDIFF, OBSDIST, ANGDIFF), rows 4-5 the output partitions, rows 6-7 the rule tables
+    (output term of rule 3 i + j, as a float)."""
+    table = np.zeros((8, PARAM_COLS))
+    for row, p in enumerate((*fis1.inputs, *fis2.inputs)):
+        table[row, :8] = pack_partition(p)
+    table[4] = pack_output(fis1.output)
+    table[5] = pack_output(fis2.output)
+    table[6, :9] = fis1.rules.ravel()
+    table[7, :9] = fis2.rules.ravel()
+    return table
 
 
 def obstacle_grid(obstacles: ObstacleSet, reach: float, max_radius: float
@@ -114,30 +127,39 @@ class KernelData:
         ell = np.array([[p.first, p.second, p.gap, *p.ellipse.center, p.ellipse.semi_major, p.ellipse.semi_minor,
                          np.cos(p.ellipse.angle), np.sin(p.ellipse.angle)] for p in blocking],
                        dtype=float).reshape(-1, 9)
-        fis_in, fis_out, rules = pack_fis(fis1, fis2)
         start, items, (gx, gy, cell, nx, ny) = obstacle_grid(obstacles, reach, max_radius)
-        consts = np.zeros(N_CONSTS)
+        consts = np.zeros(PARAM_COLS)
         consts[[C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED]] = (
             reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still, float(rotated))
         consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
-        return cls(obstacles, (kind, circles, bound, hull_a, hull_b, ell, start, items, fis_in, fis_out, rules, consts))
+        consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
+        # five arrays, not twelve: each argument costs the call about 50 ns, a tenth of a 14-UAV step
+        params = np.vstack([pack_fuzzy(fis1, fis2), consts])
+        discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
+        hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
+        index = np.concatenate([kind.ravel(), start, items]).astype(np.int64)
+        return cls(obstacles, (discs, hulls, ell, index, params))
 
     def forces(self, positions, velocities, radii, speeds, masses, goals, active) -> np.ndarray:
         return fepf_forces(positions, velocities, radii, speeds, masses, goals, active, *self.arrays)
 
+    @property
+    def params(self) -> np.ndarray:
+        return self.arrays[4]
+
 
 # ---------------------------------------------------------------- the compiled part
-# np.minimum / np.maximum semantics (the first argument wins ties), no NaN handling needed
+# np.minimum / np.maximum semantics (the first argument wins ties); no NaN reaches them
 
 
 @njit(cache=True)
 def _min(a, b):
-    return a if a <= b else b
+    return min(a, b)  # numba's builtin keeps the first of equals, as np.minimum does
 
 
 @njit(cache=True)
 def _max(a, b):
-    return a if a >= b else b
+    return max(a, b)
 
 
 @njit(cache=True)
@@ -154,11 +176,11 @@ def _memberships(x, p, row):
 
 
 @njit(cache=True)
-def _infer(x1, x2, fis_in, fis_out, rules, system):
+def _infer(x1, x2, params, system):
     """MamdaniFIS.__call__ for one input pair of system 0 (FIS-1) or 1 (FIS-2): fire (min),
     cut levels (max), exact centroid."""
-    a0, a1, a2 = _memberships(x1, fis_in, 2 * system)
-    b0, b1, b2 = _memberships(x2, fis_in, 2 * system + 1)
+    a0, a1, a2 = _memberships(x1, params, 2 * system)
+    b0, b1, b2 = _memberships(x2, params, 2 * system + 1)
     # cut levels: the strongest rule of each output term (np.max of strength x one-hot; the
     # strengths are >= 0, so a term no rule fires stays at 0)
     l0 = l1 = l2 = 0.0
@@ -166,18 +188,19 @@ def _infer(x1, x2, fis_in, fis_out, rules, system):
         a = a0 if r < 3 else (a1 if r < 6 else a2)
         b = b0 if r % 3 == 0 else (b1 if r % 3 == 1 else b2)
         strength = _min(a, b)
-        term = rules[system, r]
-        if term == 0:
+        term = params[6 + system, r]
+        if term == 0.0:
             l0 = _max(l0, strength)
-        elif term == 1:
+        elif term == 1.0:
             l1 = _max(l1, strength)
         else:
             l2 = _max(l2, strength)
+    o = 4 + system  # the output partition's row
     area = 0.0
     moment = 0.0
     for k in range(3):
-        x0, x3 = fis_out[system, k], fis_out[system, 3 + k]
-        rise, fall, width = fis_out[system, 6 + k], fis_out[system, 9 + k], fis_out[system, 12 + k]
+        x0, x3 = params[o, k], params[o, 3 + k]
+        rise, fall, width = params[o, 6 + k], params[o, 9 + k], params[o, 12 + k]
         level = l0 if k == 0 else (l1 if k == 1 else l2)
         xa = x0 + level * rise
         xb = x3 - level * fall
@@ -191,22 +214,22 @@ def _infer(x1, x2, fis_in, fis_out, rules, system):
             moment += t_moment
     h0 = _min(_min(l0, l1), 0.5)
     h1 = _min(_min(l1, l2), 0.5)
-    ov0 = h0 * fis_out[system, 15] * (1.0 - h0)
-    ov1 = h1 * fis_out[system, 16] * (1.0 - h1)
+    ov0 = h0 * params[o, 15] * (1.0 - h0)
+    ov1 = h1 * params[o, 16] * (1.0 - h1)
     area = area - (ov0 + ov1)
-    moment = moment - (ov0 * fis_out[system, 17] + ov1 * fis_out[system, 18])
+    moment = moment - (ov0 * params[o, 17] + ov1 * params[o, 18])
     if area > 1e-300:
         return moment / area
-    return fis_out[system, 19]
+    return params[o, 19]
 
 
 @njit(cache=True)
-def infer_many(x1, x2, fis_in, fis_out, rules, system):
+def infer_many(x1, x2, params, system):
     """The compiled inference over arrays of input pairs, one pair at a time as a control
     step calls it (for the tests and the fuzzy benchmark)."""
     out = np.empty(x1.shape[0])
     for m in range(x1.shape[0]):
-        out[m] = _infer(x1[m], x2[m], fis_in, fis_out, rules, system)
+        out[m] = _infer(x1[m], x2[m], params, system)
     return out
 
 
@@ -242,13 +265,13 @@ def _ellipse_nearest(px0, py0, ell, row):
 
 
 @njit(cache=True)
-def _hull_surface(px, py, hull_a, hull_b, row):
+def _hull_surface(px, py, hulls, row):
     """PolygonBatch.surface for one point and padded polygon ``row``: signed distance, nearest point."""
     best = np.inf
     nx = ny = 0.0
     crossings = 0
-    for e in range(hull_a.shape[1]):
-        ax, ay, bx, by = hull_a[row, e, 0], hull_a[row, e, 1], hull_b[row, e, 0], hull_b[row, e, 1]
+    for e in range(hulls.shape[2]):
+        ax, ay, bx, by = hulls[0, row, e, 0], hulls[0, row, e, 1], hulls[1, row, e, 0], hulls[1, row, e, 1]
         abx, aby = bx - ax, by - ay
         apx, apy = px - ax, py - ay
         denom = abx * abx + aby * aby
@@ -268,7 +291,7 @@ def _hull_surface(px, py, hull_a, hull_b, row):
 
 @njit(cache=True)
 def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, cos_a, sin_a, rotated,
-          fis_in, fis_out, rules):
+          params):
     """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
     magnitude; adds m_r R (away) to ``acc``."""
     rx, ry = tx - xi, ty - yi
@@ -282,7 +305,7 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, c
     if is_uav and not si >= sj:
         decider = math.atan2(hjx * -wy - hjy * -wx, hjx * -wx + hjy * -wy)
     sign = 1.0 if decider >= 0 else -1.0
-    m_r = _max(_infer(_max(d, 0.0), abs(gamma_i), fis_in, fis_out, rules, 1), 0.0)
+    m_r = _max(_infer(_max(d, 0.0), abs(gamma_i), params, 1), 0.0)
     ax, ay = -wx, -wy
     if rotated:
         s = sin_a * sign
@@ -293,19 +316,35 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, c
 
 @njit(cache=True)
 def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
-                kind, circles, bound, hull_a, hull_b, ell, grid_start, grid_items,
-                fis_in, fis_out, rules, consts):
+                discs, hulls, ell, index, params):
     """Forces (N, 2) [N] of one FEPF step; see the module docstring."""
     n = pos.shape[0]
+    consts = params[CONST_ROW]
+    n_obstacles = discs.shape[0] - int(consts[C_BOUND_ROW])
+    bound = discs[int(consts[C_BOUND_ROW]):]
+    grid_start = index[int(consts[C_GRID_START]):int(consts[C_GRID_ITEMS])]
+    grid_items = index[int(consts[C_GRID_ITEMS]):]
     reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
     cos_a, sin_a, rotated = consts[C_COS], consts[C_SIN], consts[C_ROTATED] > 0.5
     response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
 
     # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
-    heading = np.empty((n, 2))
-    speed = np.empty(n)
-    goal_dir = np.empty((n, 2))
-    field = np.empty((n, 2))
+    # two allocations for all scratch (each costs about as much as a UAV's fuzzy inference):
+    # floats: headings, goal directions, fields, speeds (4, n, 2); blocking (pairs, n, 3);
+    # neighbour clearances (n); the push sum (2). ints: cell of each UAV, UAVs by cell,
+    # neighbours (3, n); the cells' starts (at most 4 n + 17); blocking users (pairs, n)
+    n_pairs = ell.shape[0]
+    n1 = max(n, 1)
+    fwork = np.empty(8 * n + 3 * n_pairs * n + n1 + 2)
+    iwork = np.empty(3 * n1 + 4 * n + 17 + n_pairs * n, dtype=np.int64)
+    work = fwork[:8 * n].reshape((4, n, 2))
+    heading, goal_dir, field = work[0], work[1], work[2]
+    speed = work[3, :, 0]
+    e_work = fwork[8 * n:8 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))  # clearance, nearest x, y
+    near_d = fwork[8 * n + 3 * n_pairs * n:8 * n + 3 * n_pairs * n + n1]
+    acc = fwork[8 * n + 3 * n_pairs * n + n1:]
+    user = iwork[3 * n1 + 4 * n + 17:].reshape((n_pairs, n))
+    user[:] = 0
     r_max = 0.0
     n_act = 0
     for i in range(n):
@@ -320,17 +359,13 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             heading[i, 0], heading[i, 1] = vel[i, 0] / vd, vel[i, 1] / vd
         else:
             heading[i, 0], heading[i, 1] = goal_dir[i, 0], goal_dir[i, 1]
-        m_a = _infer(_max(gn - radii[i], 0.0), sp, fis_in, fis_out, rules, 0) if active[i] else 0.0
+        m_a = _infer(_max(gn - radii[i], 0.0), sp, params, 0) if active[i] else 0.0
         field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
         if active[i]:
             n_act += 1
             r_max = _max(r_max, radii[i])
 
     # symmetric blocking: which active UAVs see each pair as one ellipse (fields.blocking_users)
-    n_pairs = ell.shape[0]
-    user = np.zeros((n_pairs, n), dtype=np.bool_)
-    e_clear = np.empty((n_pairs, n))
-    e_near = np.empty((n_pairs, n, 2))
     for b in range(n_pairs):
         for i in range(n):
             if not active[i] or not ell[b, 2] < 2 * (radii[i] + threshold):
@@ -340,14 +375,14 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
                 continue
             dist, qx, qy = _ellipse_nearest(pos[i, 0], pos[i, 1], ell, b)
             if dist > radii[i] and dist - radii[i] < reach:
-                user[b, i] = True
-                e_clear[b, i] = dist - radii[i]
-                e_near[b, i, 0], e_near[b, i, 1] = qx, qy
+                user[b, i] = 1
+                e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2] = dist - radii[i], qx, qy
 
     # UAVs into a uniform grid of cells at least the UAV-UAV reach wide (counting sort, in
-    # index order, so each cell lists its UAVs ascending)
+    # index order, so each cell lists its UAVs ascending); a few UAVs skip it and check all
     window = reach + 2 * r_max
     window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
+    dense = n_act <= DENSE_UAVS
     xmin = ymin = np.inf
     xmax = ymax = -np.inf
     for i in range(n):
@@ -356,14 +391,15 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             ymin, ymax = min(ymin, pos[i, 1]), max(ymax, pos[i, 1])
     ucell = max(window, 1e-6)
     unx, uny = 1, 1
-    if n_act and xmax - xmin < 1e12 and ymax - ymin < 1e12:  # else (absurd positions) one cell
+    if not dense and xmax - xmin < 1e12 and ymax - ymin < 1e12:  # else (absurd positions) one cell
         while (math.floor((xmax - xmin) / ucell) + 1) * (math.floor((ymax - ymin) / ucell) + 1) > 4 * n_act + 16:
             ucell *= 2
         unx, uny = int((xmax - xmin) / ucell) + 1, int((ymax - ymin) / ucell) + 1
     else:
         ucell = np.inf
-    cell_of = np.empty(n, dtype=np.int64)
-    ustart = np.zeros(unx * uny + 1, dtype=np.int64)
+    cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
+    ustart = iwork[3 * n1:3 * n1 + unx * uny + 1]
+    ustart[:] = 0
     for i in range(n):
         if active[i]:
             cell_of[i] = (min(int((pos[i, 1] - ymin) / ucell), uny - 1) * unx
@@ -371,18 +407,16 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             ustart[cell_of[i] + 1] += 1
     for c in range(unx * uny):
         ustart[c + 1] += ustart[c]
-    fill = ustart[:-1].copy()
-    uitems = np.empty(max(n_act, 1), dtype=np.int64)
-    for i in range(n):
+    for i in range(n):  # ustart[c] runs up to the next cell's start, then is restored
         if active[i]:
-            uitems[fill[cell_of[i]]] = i
-            fill[cell_of[i]] += 1
-    near_j = np.empty(max(n_act, 1), dtype=np.int64)
-    near_d = np.empty(max(n_act, 1))
+            uitems[ustart[cell_of[i]]] = i
+            ustart[cell_of[i]] += 1
+    for c in range(unx * uny - 1, 0, -1):
+        ustart[c] = ustart[c - 1]
+    ustart[0] = 0
     gx0, gy0, cell = consts[C_GRID_X0], consts[C_GRID_Y0], consts[C_GRID_CELL]
     gnx, gny = int(consts[C_GRID_NX]), int(consts[C_GRID_NY])
     grid_radius = consts[C_GRID_RADIUS]
-    acc = np.zeros(2)
 
     for i in range(n):
         if not active[i]:
@@ -417,7 +451,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
         for u in range(cnt):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
-                  speed[j], reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+                  speed[j], reach, cos_a, sin_a, rotated, params)
         fx, fy = (xi - gx0) / cell, (yi - gy0) / cell
         lo_item, hi_item = 0, 0
         if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
@@ -425,7 +459,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             lo_item, hi_item = grid_start[c], grid_start[c + 1]
         everything = ri > grid_radius  # a UAV larger than the grid was built for checks every obstacle
         if everything:
-            lo_item, hi_item = 0, bound.shape[0]
+            lo_item, hi_item = 0, n_obstacles
         for u in range(lo_item, hi_item):
             k = u if everything else grid_items[u]
             dx, dy = xi - bound[k, 0], yi - bound[k, 1]
@@ -438,23 +472,23 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
                     dropped = True
             if dropped:
                 continue
-            row = kind[k, 1]
-            if kind[k, 0] == 1:
-                relx, rely = xi - circles[row, 0], yi - circles[row, 1]
+            row = index[2 * k + 1]  # among the circles or among the polygons
+            if index[2 * k] == 1:
+                relx, rely = xi - discs[row, 0], yi - discs[row, 1]
                 nrm = math.hypot(relx, rely)
                 ux, uy = (relx / nrm, rely / nrm) if nrm > 0 else (1.0, 0.0)
-                surf = nrm - circles[row, 2]
-                tx, ty = circles[row, 0] + circles[row, 2] * ux, circles[row, 1] + circles[row, 2] * uy
+                surf = nrm - discs[row, 2]
+                tx, ty = discs[row, 0] + discs[row, 2] * ux, discs[row, 1] + discs[row, 2] * uy
             else:
-                surf, tx, ty = _hull_surface(xi, yi, hull_a, hull_b, row)
+                surf, tx, ty = _hull_surface(xi, yi, hulls, row)
             d = surf - ri
             if d < reach:
                 _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, False, 0.0, 0.0, 0.0,
-                      reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+                      reach, cos_a, sin_a, rotated, params)
         for b in range(n_pairs):
             if user[b, i]:
-                _push(acc, e_clear[b, i], e_near[b, i, 0], e_near[b, i, 1], xi, yi, ri, hx, hy, si, False,
-                      0.0, 0.0, 0.0, reach, cos_a, sin_a, rotated, fis_in, fis_out, rules)
+                _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
+                      0.0, 0.0, 0.0, reach, cos_a, sin_a, rotated, params)
         field[i, 0] += acc[0]
         field[i, 1] += acc[1]
 
