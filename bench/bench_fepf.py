@@ -4,8 +4,8 @@
 
 Part 1: 14 and 100 UAVs with 10 obstacles in the paper's 300 m x 300 m region.
 Part 2: constant density (region side grows with sqrt(N), obstacles with N): a step's
-cost per UAV should stay about flat, because pairs beyond the influence range are
-culled by k-d tree queries before any Python sees them.
+cost per UAV should stay about flat, because the compiled step's grids only look at
+pairs within reach.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def main() -> None:
         ref, _ = steps_per_second(world, "direct")
         print(row(f"FEPF loop, {n} UAVs + 10 obstacles", rate, "steps/s", "direct loop steps/s", ref))
         print(f"{'':<44} controller share {flight.clock['controller'] / flight.wall_seconds:5.1%}, "
-              f"{flight.clock['controller'] / flight.steps * 1e3:.2f} ms per step in the controller")
+              f"{flight.clock['controller'] / flight.steps * 1e6:.1f} us per step in the controller")
     print("constant density (about 14 UAVs and 10 obstacles per 300 m x 300 m):")
     base = None
     for n in (14, 56, 224):

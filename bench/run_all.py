@@ -4,7 +4,7 @@ their references measured in the same run.
     python bench/run_all.py [--protocol]
 
 --protocol also times the paper's full 600-case comparison (EPF, FEPF1, FEPF2 on 2 workers;
-about 20 minutes here), by running `python -m fepf_pymunk compare --paper` into a fresh
+about 5 minutes here), by running `python -m fepf_pymunk compare --paper` into a fresh
 temporary folder.
 """
 
