@@ -163,3 +163,50 @@ def test_compiled_inference_is_the_engine_bit_for_bit():
             x1 = rng.uniform(a.lo - 5, a.hi + 5, 2000)
             x2 = rng.uniform(b.lo - 1, b.hi + 1, 2000)
             assert np.array_equal(infer_many(x1, x2, packed, system), fis(x1, x2))
+
+
+def test_uav_at_rest_on_its_goal_and_uavs_on_top_of_each_other(libm_reference):
+    """Zero headings and zero directions: the dot products must start from +0 as einsum's do
+    (a -0 turned atan2's 0 into pi once)."""
+    world = load_world("worlds/shapes.toml")
+    controller = make_controller("fepf1", world)
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        obs = random_observation(world, rng)
+        pos, vel, goals = obs.positions.copy(), obs.velocities.copy(), obs.goals.copy()
+        goals[0], vel[0] = pos[0], 0.0       # at rest on its goal: heading (0, 0)
+        pos[1] = pos[2]                      # two UAVs at one spot: direction (0, 0)
+        obs = Observation(**{**obs.__dict__, "positions": pos, "velocities": vel, "goals": goals,
+                             "active": np.ones(len(pos), dtype=bool)})
+        assert np.array_equal(controller(obs), controller.reference(obs))
+
+
+def test_a_crowd_meets_a_merged_ellipse_with_no_single_obstacle_in_reach(libm_reference):
+    """With many UAVs the reference finds candidate pairs with k-d trees; when none is near
+    any obstacle, the merged ellipse (larger than both enclosing circles) still counts."""
+    world = load_world("tests/worlds/symmetric.toml")
+    controller = make_controller("fepf1", world)
+    pair = controller.blocking[0]
+    e = pair.ellipse
+    n = 20
+    minor = np.array([-np.sin(e.angle), np.cos(e.angle)])
+    positions = np.array(e.center) + np.outer(np.linspace(1e4, 2e4, n), [1.0, 1.0])  # far away
+    positions[0] = np.array(e.center) + minor * (e.semi_minor + 0.97 * controller.reach)
+    obs = Observation(time=0.0, dt=world.dt, positions=positions, velocities=np.zeros((n, 2)),
+                      radii=np.full(n, 0.3), speeds=np.full(n, 7.0), masses=np.ones(n),
+                      goals=positions - minor * 50.0, active=np.ones(n, dtype=bool),
+                      obstacles=world.obstacle_set, size=world.size)
+    merged = controller.interactions(obs)
+    assert (merged.kind == fields.KIND_MERGED).any()
+    assert np.array_equal(controller(obs), controller.reference(obs))
+
+
+def test_non_finite_positions_do_not_crash_the_compiled_step():
+    world = load_world("worlds/shapes.toml")
+    controller = make_controller("fepf1", world)
+    obs = random_observation(world, np.random.default_rng(2))
+    for bad in (np.nan, np.inf, -np.inf, 1e300):
+        pos = obs.positions.copy()
+        pos[0] = bad
+        forces = controller(Observation(**{**obs.__dict__, "positions": pos}))
+        assert forces.shape == pos.shape

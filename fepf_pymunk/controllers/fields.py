@@ -103,20 +103,21 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
             sdm = tree.sparse_distance_matrix(obstacles.bound_tree,
                                               reach + r_max + float(obstacles.bound_radius.max()), output_type="ndarray")
             i, k, centre_gap = act[sdm["i"]], sdm["j"].astype(int), sdm["v"]
-        if len(i):
-            near = centre_gap - obstacles.bound_radius[k] - r[i] < reach
-            i, k = i[near], k[near]
-            surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
-            d = surf - r[i]
-            if blocking:
-                i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking)
-                if extra is not None:
-                    ei, ek, ed, ep = extra
-                    parts_i.append(ei); parts_j.append(ek); parts_k.append(np.full(len(ei), KIND_MERGED))
-                    parts_d.append(ed); parts_p.append(ep)
-            keep = d < reach
-            parts_i.append(i[keep]); parts_j.append(k[keep]); parts_k.append(np.full(keep.sum(), KIND_STATIC))
-            parts_d.append(d[keep]); parts_p.append(point[keep])
+        near = centre_gap - obstacles.bound_radius[k] - r[i] < reach
+        i, k = i[near], k[near]
+        surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
+        d = surf - r[i]
+        # a merged ellipse reaches beyond both enclosing circles: it can be in reach when no
+        # single obstacle is, so blocking is decided even when no candidate pair was found
+        if blocking:
+            i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking)
+            if extra is not None:
+                ei, ek, ed, ep = extra
+                parts_i.append(ei); parts_j.append(ek); parts_k.append(np.full(len(ei), KIND_MERGED))
+                parts_d.append(ed); parts_p.append(ep)
+        keep = d < reach
+        parts_i.append(i[keep]); parts_j.append(k[keep]); parts_k.append(np.full(keep.sum(), KIND_STATIC))
+        parts_d.append(d[keep]); parts_p.append(point[keep])
 
     if not parts_i:
         empty = np.zeros(0)

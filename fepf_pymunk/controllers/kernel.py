@@ -149,12 +149,13 @@ class KernelData:
 
 
 # ---------------------------------------------------------------- the compiled part
-# np.minimum / np.maximum semantics (the first argument wins ties); no NaN reaches them
+# minima and maxima: equal arguments can differ only in the sign of zero, which no path
+# here turns into a different value (numpy's SIMD maximum and these may pick either)
 
 
 @njit(cache=True)
 def _min(a, b):
-    return min(a, b)  # numba's builtin keeps the first of equals, as np.minimum does
+    return min(a, b)
 
 
 @njit(cache=True)
@@ -300,10 +301,12 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, c
     wx, wy = rx / nd, ry / nd
     if d < -ri:  # inside a hull (a concave notch): out through the nearest side
         wx, wy = -wx, -wy
-    gamma_i = math.atan2(hx * wy - hy * wx, hx * wx + hy * wy)
+    # dot products as np.einsum sums them, from +0: a zero heading (a UAV at rest on its goal)
+    # then gives atan2(+0, +0) = 0 as in the reference, not atan2(+0, -0) = pi
+    gamma_i = math.atan2(hx * wy - hy * wx, (0.0 + hx * wx) + hy * wy)
     decider = gamma_i  # the faster decides; static obstacles have speed 0
     if is_uav and not si >= sj:
-        decider = math.atan2(hjx * -wy - hjy * -wx, hjx * -wx + hjy * -wy)
+        decider = math.atan2(hjx * -wy - hjy * -wx, (0.0 + hjx * -wx) + hjy * -wy)
     sign = 1.0 if decider >= 0 else -1.0
     m_r = _max(_infer(_max(d, 0.0), abs(gamma_i), params, 1), 0.0)
     ax, ay = -wx, -wy
@@ -402,8 +405,10 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
     ustart[:] = 0
     for i in range(n):
         if active[i]:
-            cell_of[i] = (min(int((pos[i, 1] - ymin) / ucell), uny - 1) * unx
-                          + min(int((pos[i, 0] - xmin) / ucell), unx - 1))
+            cx_, cy_ = (pos[i, 0] - xmin) / ucell, (pos[i, 1] - ymin) / ucell
+            if not (0.0 <= cx_ < 1e18 and 0.0 <= cy_ < 1e18):  # NaN or absurd: int() would be undefined
+                cx_ = cy_ = 0.0
+            cell_of[i] = min(int(cy_), uny - 1) * unx + min(int(cx_), unx - 1)
             ustart[cell_of[i] + 1] += 1
     for c in range(unx * uny):
         ustart[c + 1] += ustart[c]
