@@ -1,5 +1,5 @@
-"""The paper's scenarios as world files: the training world (Fig. 5), two more worlds of our
-own (polygons, held out; flat faces, trained on) and the various-shapes testing world
+"""The paper's scenarios as world files: the training world (Fig. 5), two more training
+worlds of our own (polygons; flat faces) and the various-shapes testing world
 (Figs. 6, 9). The figures' coordinates are not in the paper, so the layouts here are chosen
 so that each situation really arises (checked with the controllers in
 tests/test_paperworlds.py). Radii and speeds are drawn once from a seed.
@@ -71,8 +71,8 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
 
 def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
     """The training situations again, mirrored top to bottom and built from polygons. It
-    trained the two-world models (tuning/results/two-worlds/); the shipped ones are only
-    tested on it, a held-out world built by hand. The shapes world stays a test world."""
+    trains the shipped models (and trained the two-world ones, tuning/results/two-worlds/);
+    the four-world ones were only tested on it. The shapes world stays a test world."""
     routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
               ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
     obstacles = (
@@ -100,8 +100,8 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
         "east-trapezoid": "near the UAV2-UAV4 crossing",
         "u-facing-uav4": "a U-shape (concave) whose mouth faces UAV4 on its straight line",
     }
-    return _training_world("training-polygons", "The training situations built from polygons (held out from the shipped models' "
-                           "training; see docs/tuning.md).",
+    return _training_world("training-polygons", "The training situations built from polygons (a training world; see "
+                           "docs/tuning.md).",
                            TRAINING_SEED + 100, routes, obstacles, notes)
 
 

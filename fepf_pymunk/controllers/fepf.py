@@ -12,8 +12,8 @@ import numpy as np
 
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
-from fepf_pymunk.controllers.fields import (ALPHA, KIND_MERGED, KIND_UAV, STILL_MPS, Interactions,
-                                            field_to_force, find_interactions, total_field)
+from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
+                                            find_interactions, total_field)
 from fepf_pymunk.controllers.kernel import KernelData, fepf_forces
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
@@ -46,8 +46,7 @@ class Fepf:
         tau = params.threshold_m
         pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
         fis1, fis2, reach = attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome)
-        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius, ALPHA,
-                                  still=STILL_MPS)
+        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius)
         return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)
 
     def interactions(self, obs: Observation) -> Interactions:

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S
+from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS
 from fepf_pymunk.fuzzy import MamdaniFIS, Partition
 from fepf_pymunk.obstacles import ObstacleSet
 
@@ -33,10 +34,10 @@ PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the e
 DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, without the grid
 
 # rows of the constants vector handed to the kernel
-C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED = range(8)
-C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(8, 14)
-C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(14, 17)  # where the enclosing circles and grid lists begin
-N_CONSTS = 17
+C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL = range(7)
+C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(7, 13)
+C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing circles and grid lists begin
+N_CONSTS = 16
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -112,9 +113,9 @@ class KernelData:
 
     @classmethod
     def build(cls, obstacles: ObstacleSet, fis1: MamdaniFIS, fis2: MamdaniFIS, reach: float, threshold: float,
-              blocking, max_radius: float, alpha: float, rotated: bool = True,
+              blocking, max_radius: float, alpha: float = ALPHA,
               response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
-              still: float = 1e-3) -> "KernelData":
+              still: float = STILL_MPS) -> "KernelData":
         circle_row, poly_row = obstacles._rows
         # obstacle k: (is circle, row among circles or polygons)
         kind = np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)], axis=1).astype(np.int64)
@@ -129,8 +130,8 @@ class KernelData:
                        dtype=float).reshape(-1, 9)
         start, items, (gx, gy, cell, nx, ny) = obstacle_grid(obstacles, reach, max_radius)
         consts = np.zeros(PARAM_COLS)
-        consts[[C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL, C_ROTATED]] = (
-            reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still, float(rotated))
+        consts[[C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL]] = (
+            reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still)
         consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
         consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
         # five arrays, not twelve: each argument costs the call about 50 ns, a tenth of a 14-UAV step
@@ -140,40 +141,24 @@ class KernelData:
         index = np.concatenate([kind.ravel(), start, items]).astype(np.int64)
         return cls(obstacles, (discs, hulls, ell, index, params))
 
-    def forces(self, positions, velocities, radii, speeds, masses, goals, active) -> np.ndarray:
-        return fepf_forces(positions, velocities, radii, speeds, masses, goals, active, *self.arrays)
-
-    @property
-    def params(self) -> np.ndarray:
-        return self.arrays[4]
 
 
 # ---------------------------------------------------------------- the compiled part
-# minima and maxima: equal arguments can differ only in the sign of zero, which no path
-# here turns into a different value (numpy's SIMD maximum and these may pick either)
-
-
-@njit(cache=True)
-def _min(a, b):
-    return min(a, b)
-
-
-@njit(cache=True)
-def _max(a, b):
-    return max(a, b)
+# min / max of equal arguments can differ from numpy's only in the sign of zero, which no
+# path here turns into a different value
 
 
 @njit(cache=True)
 def _memberships(x, p, row):
     """Partition.memberships for one value: the three memberships of partition ``p[row]``."""
     lo, a, b = p[row, 0], p[row, 2], p[row, 3]
-    x = _min(_max(x, lo), p[row, 1])
+    x = min(max(x, lo), p[row, 1])
     up1 = (x - a) * p[row, 4]
     up2 = (x - b) * p[row, 5]
     low = 1.0 - up1
     if p[row, 6] > lo:
-        low = _min(low, (x - lo) * p[row, 7])
-    return (_min(_max(low, 0.0), 1.0), _min(_max(_min(up1, 1.0 - up2), 0.0), 1.0), _min(_max(up2, 0.0), 1.0))
+        low = min(low, (x - lo) * p[row, 7])
+    return (min(max(low, 0.0), 1.0), min(max(min(up1, 1.0 - up2), 0.0), 1.0), min(max(up2, 0.0), 1.0))
 
 
 @njit(cache=True)
@@ -188,14 +173,14 @@ def _infer(x1, x2, params, system):
     for r in range(9):
         a = a0 if r < 3 else (a1 if r < 6 else a2)
         b = b0 if r % 3 == 0 else (b1 if r % 3 == 1 else b2)
-        strength = _min(a, b)
+        strength = min(a, b)
         term = params[6 + system, r]
         if term == 0.0:
-            l0 = _max(l0, strength)
+            l0 = max(l0, strength)
         elif term == 1.0:
-            l1 = _max(l1, strength)
+            l1 = max(l1, strength)
         else:
-            l2 = _max(l2, strength)
+            l2 = max(l2, strength)
     o = 4 + system  # the output partition's row
     area = 0.0
     moment = 0.0
@@ -213,8 +198,8 @@ def _infer(x1, x2, params, system):
         else:
             area += t_area
             moment += t_moment
-    h0 = _min(_min(l0, l1), 0.5)
-    h1 = _min(_min(l1, l2), 0.5)
+    h0 = min(min(l0, l1), 0.5)
+    h1 = min(min(l1, l2), 0.5)
     ov0 = h0 * params[o, 15] * (1.0 - h0)
     ov1 = h1 * params[o, 16] * (1.0 - h1)
     area = area - (ov0 + ov1)
@@ -252,10 +237,10 @@ def _ellipse_nearest(px0, py0, ell, row):
         rx, ry = x - ex, y - ey
         qx, qy = px - ex, py - ey
         r = math.hypot(rx, ry)
-        qn = _max(math.hypot(qx, qy), 1e-300)
-        tx = _min(_max((qx * r / qn + ex) / a, 0.0), 1.0)
-        ty = _min(_max((qy * r / qn + ey) / b, 0.0), 1.0)
-        t = _max(math.hypot(tx, ty), 1e-300)
+        qn = max(math.hypot(qx, qy), 1e-300)
+        tx = min(max((qx * r / qn + ex) / a, 0.0), 1.0)
+        ty = min(max((qy * r / qn + ey) / b, 0.0), 1.0)
+        t = max(math.hypot(tx, ty), 1e-300)
         tx, ty = tx / t, ty / t
     n0 = math.copysign(a * tx, q0)
     n1 = math.copysign(b * ty, q1)
@@ -277,7 +262,7 @@ def _hull_surface(px, py, hulls, row):
         apx, apy = px - ax, py - ay
         denom = abx * abx + aby * aby
         t = (apx * abx + apy * aby) / (denom if denom > 0 else 1.0)
-        t = _min(_max(t, 0.0), 1.0)
+        t = min(max(t, 0.0), 1.0)
         qx, qy = ax + t * abx, ay + t * aby
         d = math.hypot(px - qx, py - qy)
         if d < best:  # np.argmin: the first smallest
@@ -291,8 +276,7 @@ def _hull_surface(px, py, hulls, row):
 
 
 @njit(cache=True)
-def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, cos_a, sin_a, rotated,
-          params):
+def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params):
     """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
     magnitude; adds m_r R (away) to ``acc``."""
     rx, ry = tx - xi, ty - yi
@@ -308,11 +292,10 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, reach, c
     if is_uav and not si >= sj:
         decider = math.atan2(hjx * -wy - hjy * -wx, (0.0 + hjx * -wx) + hjy * -wy)
     sign = 1.0 if decider >= 0 else -1.0
-    m_r = _max(_infer(_max(d, 0.0), abs(gamma_i), params, 1), 0.0)
+    m_r = max(_infer(max(d, 0.0), abs(gamma_i), params, 1), 0.0)
     ax, ay = -wx, -wy
-    if rotated:
-        s = sin_a * sign
-        ax, ay = cos_a * ax - s * ay, s * ax + cos_a * ay
+    s = sin_a * sign  # Algorithm 1's rotation of the away direction
+    ax, ay = cos_a * ax - s * ay, s * ax + cos_a * ay
     acc[0] += m_r * ax
     acc[1] += m_r * ay
 
@@ -328,7 +311,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
     grid_start = index[int(consts[C_GRID_START]):int(consts[C_GRID_ITEMS])]
     grid_items = index[int(consts[C_GRID_ITEMS]):]
     reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
-    cos_a, sin_a, rotated = consts[C_COS], consts[C_SIN], consts[C_ROTATED] > 0.5
+    cos_a, sin_a = consts[C_COS], consts[C_SIN]
     response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
 
     # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
@@ -357,16 +340,16 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
         gn = math.hypot(gx, gy)
         gd = gn if gn > 0 else 1.0
         goal_dir[i, 0], goal_dir[i, 1] = gx / gd, gy / gd
-        if sp > still:
-            vd = sp if sp > 0 else 1.0
-            heading[i, 0], heading[i, 1] = vel[i, 0] / vd, vel[i, 1] / vd
+        if sp > still:  # so sp > 0: the reference's zero guard never applies here
+            heading[i, 0], heading[i, 1] = vel[i, 0] / sp, vel[i, 1] / sp
         else:
             heading[i, 0], heading[i, 1] = goal_dir[i, 0], goal_dir[i, 1]
-        m_a = _infer(_max(gn - radii[i], 0.0), sp, params, 0) if active[i] else 0.0
-        field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
+        m_a = 0.0
         if active[i]:
+            m_a = _infer(max(gn - radii[i], 0.0), sp, params, 0)
             n_act += 1
-            r_max = _max(r_max, radii[i])
+            r_max = max(r_max, radii[i])
+        field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
 
     # symmetric blocking: which active UAVs see each pair as one ellipse (fields.blocking_users)
     for b in range(n_pairs):
@@ -386,20 +369,21 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
     window = reach + 2 * r_max
     window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
     dense = n_act <= DENSE_UAVS
-    xmin = ymin = np.inf
-    xmax = ymax = -np.inf
-    for i in range(n):
-        if active[i]:
-            xmin, xmax = min(xmin, pos[i, 0]), max(xmax, pos[i, 0])
-            ymin, ymax = min(ymin, pos[i, 1]), max(ymax, pos[i, 1])
-    ucell = max(window, 1e-6)
+    xmin = ymin = 0.0
+    ucell = np.inf  # one cell holding everyone, unless the grid below is built
     unx, uny = 1, 1
-    if not dense and xmax - xmin < 1e12 and ymax - ymin < 1e12:  # else (absurd positions) one cell
-        while (math.floor((xmax - xmin) / ucell) + 1) * (math.floor((ymax - ymin) / ucell) + 1) > 4 * n_act + 16:
-            ucell *= 2
-        unx, uny = int((xmax - xmin) / ucell) + 1, int((ymax - ymin) / ucell) + 1
-    else:
-        ucell = np.inf
+    if not dense:
+        xmin = ymin = np.inf
+        xmax = ymax = -np.inf
+        for i in range(n):
+            if active[i]:
+                xmin, xmax = min(xmin, pos[i, 0]), max(xmax, pos[i, 0])
+                ymin, ymax = min(ymin, pos[i, 1]), max(ymax, pos[i, 1])
+        if xmax - xmin < 1e12 and ymax - ymin < 1e12:  # else (absurd positions) one cell
+            ucell = max(window, 1e-6)
+            while (math.floor((xmax - xmin) / ucell) + 1) * (math.floor((ymax - ymin) / ucell) + 1) > 4 * n_act + 16:
+                ucell *= 2
+            unx, uny = int((xmax - xmin) / ucell) + 1, int((ymax - ymin) / ucell) + 1
     cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
     ustart = iwork[3 * n1:3 * n1 + unx * uny + 1]
     ustart[:] = 0
@@ -456,7 +440,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
         for u in range(cnt):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
-                  speed[j], reach, cos_a, sin_a, rotated, params)
+                  speed[j], cos_a, sin_a, params)
         fx, fy = (xi - gx0) / cell, (yi - gy0) / cell
         lo_item, hi_item = 0, 0
         if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
@@ -471,10 +455,11 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             lim = reach + bound[k, 2] + ri
             if dx * dx + dy * dy > lim * lim * PREFILTER or not math.hypot(dx, dy) - bound[k, 2] - ri < reach:
                 continue
-            dropped = False
+            dropped = False  # one of a blocking pair this UAV sees as its merged ellipse
             for b in range(n_pairs):
                 if user[b, i] and (int(ell[b, 0]) == k or int(ell[b, 1]) == k):
                     dropped = True
+                    break
             if dropped:
                 continue
             row = index[2 * k + 1]  # among the circles or among the polygons
@@ -489,11 +474,11 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
             d = surf - ri
             if d < reach:
                 _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, False, 0.0, 0.0, 0.0,
-                      reach, cos_a, sin_a, rotated, params)
+                      cos_a, sin_a, params)
         for b in range(n_pairs):
             if user[b, i]:
                 _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
-                      0.0, 0.0, 0.0, reach, cos_a, sin_a, rotated, params)
+                      0.0, 0.0, 0.0, cos_a, sin_a, params)
         field[i, 0] += acc[0]
         field[i, 1] += acc[1]
 
@@ -502,10 +487,10 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
     for i in range(n):
         fn = math.hypot(field[i, 0], field[i, 1])
         fd = fn if fn > 0 else 1.0
-        scale = speeds[i] * _min(fn, 1.0)
+        scale = speeds[i] * min(fn, 1.0)
         vx, vy = field[i, 0] / fd * scale, field[i, 1] / fd * scale
         ax, ay = (vx - vel[i, 0]) / response, (vy - vel[i, 1]) / response
         an = math.hypot(ax, ay)
-        k = _min(1.0, max_accel / _max(an, 1e-12))
+        k = min(1.0, max_accel / max(an, 1e-12))
         out[i, 0], out[i, 1] = masses[i] * (ax * k), masses[i] * (ay * k)
     return out
