@@ -210,3 +210,58 @@ def test_non_finite_positions_do_not_crash_the_compiled_step():
         pos[0] = bad
         forces = controller(Observation(**{**obs.__dict__, "positions": pos}))
         assert forces.shape == pos.shape
+
+
+def crowd_observation(world, rng, n):
+    """``n`` UAVs (more than the world has) scattered over the world's region."""
+    w, h = world.size
+    return Observation(
+        time=0.0, dt=world.dt, positions=rng.uniform(0, 1, (n, 2)) * [w, h], velocities=rng.normal(0, 4, (n, 2)),
+        radii=np.full(n, 0.5), speeds=np.full(n, 7.0), masses=np.ones(n),
+        goals=rng.uniform(0, 1, (n, 2)) * [w, h], active=rng.uniform(size=n) < 0.9,
+        obstacles=world.obstacle_set, size=world.size)
+
+
+def beside_the_blocking_pair(world, controller, rng):
+    """A snapshot with every UAV a few metres outside the first merged ellipse."""
+    obs = random_observation(world, rng)
+    e = controller.blocking[0].ellipse
+    n = len(obs.positions)
+    angle = rng.uniform(0, 2 * np.pi, n)
+    ring = np.stack([(e.semi_major + 3.0) * np.cos(angle), (e.semi_minor + 3.0) * np.sin(angle)], axis=1)
+    c, s = np.cos(e.angle), np.sin(e.angle)
+    positions = np.asarray(e.center) + ring @ np.array([[c, s], [-s, c]])
+    return Observation(**{**obs.__dict__, "positions": positions, "active": np.ones(n, dtype=bool)})
+
+
+def test_scratch_carries_nothing_from_call_to_call(libm_reference):
+    """The compiled step's scratch lives in the controller (no allocation per call): calls
+    with more UAVs than it was built for, fewer, and the same again give the reference's
+    forces every time, and the same snapshot twice gives the same forces."""
+    world = load_world("worlds/training.toml")
+    controller = make_controller("fepf1", world)
+    rng = np.random.default_rng(3)
+    near = beside_the_blocking_pair(world, controller, rng)
+    assert (controller.interactions(near).kind == fields.KIND_MERGED).any()
+    snapshots = [near] + [random_observation(world, rng) for _ in range(3)] + [crowd_observation(world, rng, 40)]
+    snapshots = snapshots + snapshots[::-1]
+    first = {}
+    for k, obs in enumerate(snapshots):
+        forces = controller(obs)
+        a = obs.active
+        assert np.array_equal(forces[a], controller.reference(obs)[a])
+        key = id(obs)
+        if key in first:
+            assert np.array_equal(forces, first[key])
+        first[key] = forces
+    assert controller.kernel.capacity == len(world.uavs) < 40
+
+
+def test_the_kernel_refuses_scratch_too_small():
+    from fepf_pymunk.controllers.kernel import fepf_forces
+    world = load_world("worlds/training.toml")
+    controller = make_controller("fepf1", world)
+    obs = crowd_observation(world, np.random.default_rng(4), 40)
+    with pytest.raises(ValueError, match="scratch"):
+        fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals, obs.active,
+                    controller.kernel.tables, np.empty((40, 2)))

@@ -46,7 +46,8 @@ class Fepf:
         tau = params.threshold_m
         pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
         fis1, fis2, reach = attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome)
-        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius)
+        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius,
+                                  capacity=len(world.uavs))
         return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)
 
     def interactions(self, obs: Observation) -> Interactions:
@@ -57,8 +58,13 @@ class Fepf:
         numpy reference below; the two do the same arithmetic in the same order (tested)."""
         k = self.kernel
         if k is not None and obs.obstacles is k.obstacles:
-            return fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
-                               obs.active, *k.arrays)  # no wrapper in between: at 14 UAVs it would cost 10 %
+            # the result array is allocated here, not in numba: boxing an array a compiled
+            # function returns cost more than this, measured in the 14-UAV flight loop
+            n = len(obs.positions)
+            out = np.empty((n, 2))
+            fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
+                        obs.active, k.tables if n <= k.capacity else k.tables_for(n), out)
+            return out
         return self.reference(obs)
 
     def reference(self, obs: Observation) -> np.ndarray:

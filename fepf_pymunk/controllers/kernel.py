@@ -13,6 +13,13 @@ Neighbour search: UAVs through a uniform grid rebuilt each step (a counting sort
 static obstacles through a grid built once per world, each cell listing (in index
 order) the obstacles whose enclosing circle comes within ``reach + max radius`` of it.
 Both grids only pre-select; the exact clearance test decides, as in the reference.
+
+Call overhead: at 14 UAVs the whole step is a few microseconds, so what numba does around
+it counts. The step is compiled without reference counting (``_nrt=False``) and allocates
+nothing: the static tables and the scratch are one flat array (``pack_tables``), the
+result array comes from the caller. Measured at 14 UAVs, reference counting (atomic
+operations for every array handed to a helper) was a quarter of the step, and each array
+argument or allocation about 0.1-0.2 us with the flight loop's cold caches.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from fepf_pymunk.obstacles import ObstacleSet
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
 GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
 PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
+BELOW = 1.0 - 1e-9         # squared-norm acceptances keep this margin; near the limit the exact test decides
 DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, without the grid
 
 # rows of the constants vector handed to the kernel
@@ -104,16 +112,59 @@ def obstacle_grid(obstacles: ObstacleSet, reach: float, max_radius: float
     return start, items, (float(lo[0]), float(lo[1]), float(cell), nx, ny)
 
 
+# the packed tables' header: where each table begins (and the next ends), then the shapes
+# numba cannot infer from a flat array; the scratch area follows the last table
+H_PARAMS, H_DISCS, H_HULLS, H_ELL, H_INDEX, H_SCRATCH, H_N_HULLS, H_HULL_EDGES, H_N_PAIRS = range(9)
+HEADER = 9
+
+
+@njit(cache=True, _nrt=False)
+def scratch_counts(n_uavs, n_pairs):
+    """Floats and integers of scratch one step needs for ``n_uavs`` UAVs and ``n_pairs``
+    blocking pairs (their layout: ``fepf_forces``)."""
+    n1 = max(n_uavs, 1)
+    return 8 * n_uavs + 3 * n_pairs * n_uavs + n1 + 2, 3 * n1 + 4 * n_uavs + 17 + n_pairs * n_uavs
+
+
+def scratch_size(n_uavs: int, n_pairs: int) -> int:
+    """Float64 slots of scratch (the integers share them, viewed as int64)."""
+    return sum(scratch_counts(n_uavs, n_pairs))
+
+
+def pack_tables(params: np.ndarray, discs: np.ndarray, hulls: np.ndarray, ell: np.ndarray,
+                index: np.ndarray, capacity: int) -> np.ndarray:
+    """The five tables as one flat float array behind a header of offsets and shapes, then
+    scratch for a step of up to ``capacity`` UAVs. Why one array: each array argument or
+    allocation costs a call about 0.1-0.2 us with cold caches, and a whole 14-UAV step is
+    about 5 us. The index (small integers) is stored as floats, exactly."""
+    tables = (params, discs, hulls, ell, index.astype(float))
+    header = np.zeros(HEADER)
+    header[H_PARAMS:H_SCRATCH + 1] = HEADER + np.cumsum([0] + [t.size for t in tables])
+    header[[H_N_HULLS, H_HULL_EDGES, H_N_PAIRS]] = hulls.shape[1], hulls.shape[2], ell.shape[0]
+    return np.concatenate([header] + [t.ravel() for t in tables]
+                          + [np.zeros(scratch_size(capacity, ell.shape[0]))])
+
+
 @dataclass(frozen=True)
 class KernelData:
-    """Everything about a world and a genome the kernel needs, packed once at build."""
+    """Everything about a world and a genome the kernel needs, packed once at build, and
+    the kernel's scratch. The scratch is rewritten before it is read on every call, so
+    calls stay independent; the kernel holds the GIL, so two threads cannot share it."""
 
     obstacles: ObstacleSet
-    arrays: tuple
+    tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
+    capacity: int       # UAVs the scratch in ``tables`` has room for
+
+    def tables_for(self, n_uavs: int) -> np.ndarray:
+        """``tables``, or for more UAVs than it has room for a copy with a larger scratch."""
+        if n_uavs <= self.capacity:
+            return self.tables
+        end = int(self.tables[H_SCRATCH])
+        return np.concatenate([self.tables[:end], np.zeros(scratch_size(n_uavs, int(self.tables[H_N_PAIRS])))])
 
     @classmethod
     def build(cls, obstacles: ObstacleSet, fis1: MamdaniFIS, fis2: MamdaniFIS, reach: float, threshold: float,
-              blocking, max_radius: float, alpha: float = ALPHA,
+              blocking, max_radius: float, capacity: int = 0, alpha: float = ALPHA,
               response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
               still: float = STILL_MPS) -> "KernelData":
         circle_row, poly_row = obstacles._rows
@@ -134,12 +185,11 @@ class KernelData:
             reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still)
         consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
         consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
-        # five arrays, not twelve: each argument costs the call about 50 ns, a tenth of a 14-UAV step
         params = np.vstack([pack_fuzzy(fis1, fis2), consts])
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
-        index = np.concatenate([kind.ravel(), start, items]).astype(np.int64)
-        return cls(obstacles, (discs, hulls, ell, index, params))
+        index = np.concatenate([kind.ravel(), start, items])
+        return cls(obstacles, pack_tables(params, discs, hulls, ell, index, capacity), capacity)
 
 
 
@@ -148,7 +198,7 @@ class KernelData:
 # path here turns into a different value
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _memberships(x, p, row):
     """Partition.memberships for one value: the three memberships of partition ``p[row]``."""
     lo, a, b = p[row, 0], p[row, 2], p[row, 3]
@@ -161,7 +211,7 @@ def _memberships(x, p, row):
     return (min(max(low, 0.0), 1.0), min(max(min(up1, 1.0 - up2), 0.0), 1.0), min(max(up2, 0.0), 1.0))
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _infer(x1, x2, params, system):
     """MamdaniFIS.__call__ for one input pair of system 0 (FIS-1) or 1 (FIS-2): fire (min),
     cut levels (max), exact centroid."""
@@ -219,7 +269,7 @@ def infer_many(x1, x2, params, system):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _ellipse_nearest(px0, py0, ell, row):
     """Ellipse.nearest for one point and ellipse ``ell[row]``: signed distance and the nearest
     point (world frame)."""
@@ -250,10 +300,11 @@ def _ellipse_nearest(px0, py0, ell, row):
     return dist, c * n0 - s * n1 + cx, s * n0 + c * n1 + cy
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _hull_surface(px, py, hulls, row):
     """PolygonBatch.surface for one point and padded polygon ``row``: signed distance, nearest point."""
     best = np.inf
+    best_sq = np.inf  # edges surely farther than the best so far skip the hypot
     nx = ny = 0.0
     crossings = 0
     for e in range(hulls.shape[2]):
@@ -264,9 +315,12 @@ def _hull_surface(px, py, hulls, row):
         t = (apx * abx + apy * aby) / (denom if denom > 0 else 1.0)
         t = min(max(t, 0.0), 1.0)
         qx, qy = ax + t * abx, ay + t * aby
-        d = math.hypot(px - qx, py - qy)
-        if d < best:  # np.argmin: the first smallest
-            best, nx, ny = d, qx, qy
+        ex, ey = px - qx, py - qy
+        if ex * ex + ey * ey <= best_sq:
+            d = math.hypot(ex, ey)
+            if d < best:  # np.argmin: the first smallest
+                best, nx, ny = d, qx, qy
+                best_sq = d * d * PREFILTER
         if (ay > py) != (by > py):
             if px < ax + (py - ay) * (bx - ax) / (by - ay):
                 crossings += 1
@@ -275,7 +329,7 @@ def _hull_surface(px, py, hulls, row):
     return best, nx, ny
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params):
     """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
     magnitude; adds m_r R (away) to ``acc``."""
@@ -300,11 +354,31 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
     acc[1] += m_r * ay
 
 
-@njit(cache=True)
-def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
-                discs, hulls, ell, index, params):
-    """Forces (N, 2) [N] of one FEPF step; see the module docstring."""
+@njit(cache=True, _nrt=False)
+def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
+    """One FEPF step: the forces (N, 2) [N] into ``out``; see the module docstring.
+
+    Compiled without numba's reference counting and allocates nothing: with it, each array
+    argument cost a heap allocation and every array handed to a helper in the inner loops
+    two atomic operations, together a third of a 14-UAV step. Scratch comes from the end
+    of ``tables`` (``KernelData.tables_for``)."""
     n = pos.shape[0]
+    start = tables[H_PARAMS:H_SCRATCH + 1]
+    n_hulls, n_edges, n_pairs = int(tables[H_N_HULLS]), int(tables[H_HULL_EDGES]), int(tables[H_N_PAIRS])
+    params = tables[int(start[0]):int(start[1])].reshape((CONST_ROW + 1, PARAM_COLS))
+    discs = tables[int(start[1]):int(start[2])].reshape(((int(start[2]) - int(start[1])) // 3, 3))
+    hulls = tables[int(start[2]):int(start[3])].reshape((2, n_hulls, n_edges, 2))
+    ell = tables[int(start[3]):int(start[4])].reshape((n_pairs, 9))
+    index = tables[int(start[4]):int(start[5])]
+    # scratch. floats: headings, goal directions, fields, speeds (4, n, 2); blocking (pairs, n, 3);
+    # neighbour clearances (n); the push sum (2). ints: cell of each UAV, UAVs by cell,
+    # neighbours (3, n); the cells' starts (at most 4 n + 17); blocking users (pairs, n)
+    n1 = max(n, 1)
+    n_float, n_int = scratch_counts(n, n_pairs)
+    if tables.shape[0] - int(start[5]) < n_float + n_int:
+        raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.tables_for)")
+    fwork = tables[int(start[5]):int(start[5]) + n_float]
+    iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
     consts = params[CONST_ROW]
     n_obstacles = discs.shape[0] - int(consts[C_BOUND_ROW])
     bound = discs[int(consts[C_BOUND_ROW]):]
@@ -315,14 +389,6 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
     response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
 
     # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
-    # two allocations for all scratch (each costs about as much as a UAV's fuzzy inference):
-    # floats: headings, goal directions, fields, speeds (4, n, 2); blocking (pairs, n, 3);
-    # neighbour clearances (n); the push sum (2). ints: cell of each UAV, UAVs by cell,
-    # neighbours (3, n); the cells' starts (at most 4 n + 17); blocking users (pairs, n)
-    n_pairs = ell.shape[0]
-    n1 = max(n, 1)
-    fwork = np.empty(8 * n + 3 * n_pairs * n + n1 + 2)
-    iwork = np.empty(3 * n1 + 4 * n + 17 + n_pairs * n, dtype=np.int64)
     work = fwork[:8 * n].reshape((4, n, 2))
     heading, goal_dir, field = work[0], work[1], work[2]
     speed = work[3, :, 0]
@@ -445,12 +511,12 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
         lo_item, hi_item = 0, 0
         if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
             c = int(fy) * gnx + int(fx)
-            lo_item, hi_item = grid_start[c], grid_start[c + 1]
+            lo_item, hi_item = int(grid_start[c]), int(grid_start[c + 1])
         everything = ri > grid_radius  # a UAV larger than the grid was built for checks every obstacle
         if everything:
             lo_item, hi_item = 0, n_obstacles
         for u in range(lo_item, hi_item):
-            k = u if everything else grid_items[u]
+            k = u if everything else int(grid_items[u])
             dx, dy = xi - bound[k, 0], yi - bound[k, 1]
             lim = reach + bound[k, 2] + ri
             if dx * dx + dy * dy > lim * lim * PREFILTER or not math.hypot(dx, dy) - bound[k, 2] - ri < reach:
@@ -462,8 +528,8 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
                     break
             if dropped:
                 continue
-            row = index[2 * k + 1]  # among the circles or among the polygons
-            if index[2 * k] == 1:
+            row = int(index[2 * k + 1])  # among the circles or among the polygons
+            if index[2 * k] == 1.0:
                 relx, rely = xi - discs[row, 0], yi - discs[row, 1]
                 nrm = math.hypot(relx, rely)
                 ux, uy = (relx / nrm, rely / nrm) if nrm > 0 else (1.0, 0.0)
@@ -483,14 +549,14 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active,
         field[i, 1] += acc[1]
 
     # field -> desired velocity -> autopilot force (fields.field_to_force, base.steer_force)
-    out = np.empty((n, 2))
     for i in range(n):
         fn = math.hypot(field[i, 0], field[i, 1])
         fd = fn if fn > 0 else 1.0
         scale = speeds[i] * min(fn, 1.0)
         vx, vy = field[i, 0] / fd * scale, field[i, 1] / fd * scale
         ax, ay = (vx - vel[i, 0]) / response, (vy - vel[i, 1]) / response
-        an = math.hypot(ax, ay)
-        k = min(1.0, max_accel / max(an, 1e-12))
+        k = 1.0  # the thrust limit: a demand surely below it (most steps) needs no hypot
+        if ax * ax + ay * ay > max_accel * max_accel * BELOW:
+            an = math.hypot(ax, ay)
+            k = min(1.0, max_accel / max(an, 1e-12))
         out[i, 0], out[i, 1] = masses[i] * (ax * k), masses[i] * (ay * k)
-    return out
