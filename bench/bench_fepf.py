@@ -24,6 +24,9 @@ STEPS = 300
 
 
 def steps_per_second(world, name: str, repeats: int = 3):
+    # a short flight first: the first call of the compiled step in a process loads it from
+    # numba's cache (milliseconds), which would land in one flight's controller time
+    fly(world, make_controller(name, world), max_time=5 * world.dt)
     best = None
     for _ in range(repeats):
         flight = fly(world, make_controller(name, world))
@@ -50,7 +53,7 @@ def main() -> None:
         rate, flight = steps_per_second(world, "fepf", repeats=2)
         per_uav_us = flight.clock["controller"] / flight.steps / n * 1e6
         base = base or per_uav_us
-        print(f"  {n:>4} UAVs in {side:5.0f} m: {rate:8.1f} steps/s, controller {per_uav_us:6.1f} us per UAV-step "
+        print(f"  {n:>4} UAVs in {side:5.0f} m: {rate:8.1f} steps/s, controller {per_uav_us:6.2f} us per UAV-step "
               f"(x{per_uav_us / base:4.2f} of the 14-UAV figure)")
 
 

@@ -21,6 +21,7 @@ from fepf_pymunk.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
 from fepf_pymunk.oracle import skfuzzy_simulation
 
 BATCH = 10_000
+ROUNDS = 5
 
 
 def per_eval_engine(fis, x1, x2, repeats=30) -> float:
@@ -67,15 +68,17 @@ def main() -> None:
         a, b = fis.inputs
         x1 = rng.uniform(a.lo, a.c * 1.5, BATCH)
         x2 = rng.uniform(b.lo, min(b.hi, b.c * 1.5), BATCH)
-        ours = per_eval_engine(fis, x1, x2)
-        sim = skfuzzy_simulation(fis)
-        scalar = per_eval_skfuzzy_scalar(sim, x1, x2)
-        array = per_eval_skfuzzy_array(skfuzzy_simulation(fis), x1, x2)
+        ours = scalar = array = compiled = np.inf
+        for r in range(ROUNDS):  # interleaved, best of each: a slow moment of the machine hits all alike
+            ours = min(ours, per_eval_engine(fis, x1, x2, repeats=6))
+            # a fresh simulation and fresh inputs each round: scikit-fuzzy caches results by input
+            scalar = min(scalar, per_eval_skfuzzy_scalar(skfuzzy_simulation(fis), x1[100 * r:], x2[100 * r:], n=100))
+            array = min(array, per_eval_skfuzzy_array(skfuzzy_simulation(fis), x1, x2))
+            compiled = min(compiled, per_eval_compiled(fis1, fis2, system, x1, x2, repeats=6))
         print(f"{name + ', batch 10,000 vs one at a time':<56} {ours * 1e6:>10.3f} {scalar * 1e6:>13.1f} "
               f"{scalar / ours:>8.0f}x")
         print(f"{name + ', batch 10,000 vs skfuzzy array mode':<56} {ours * 1e6:>10.3f} {array * 1e6:>13.1f} "
               f"{array / ours:>8.0f}x")
-        compiled = per_eval_compiled(fis1, fis2, system, x1, x2)
         print(f"{name + ', compiled, one pair at a time':<56} {compiled * 1e6:>10.3f} {scalar * 1e6:>13.1f} "
               f"{scalar / compiled:>8.0f}x")
 
