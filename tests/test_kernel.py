@@ -234,34 +234,133 @@ def beside_the_blocking_pair(world, controller, rng):
     return Observation(**{**obs.__dict__, "positions": positions, "active": np.ones(n, dtype=bool)})
 
 
+def first_uavs(obs, k):
+    """The snapshot with only its first ``k`` UAVs."""
+    cut = {name: getattr(obs, name)[:k] for name in ("positions", "velocities", "radii", "speeds", "masses",
+                                                     "goals", "active")}
+    return Observation(**{**obs.__dict__, **cut})
+
+
+def check_call_sequence(controller, snapshots):
+    """Each snapshot's forces are the reference's, and a snapshot seen before gets the same
+    forces again, whatever came in between."""
+    first = {}
+    for obs in snapshots:
+        forces = controller(obs)
+        a = obs.active
+        assert np.array_equal(forces[a], controller.reference(obs)[a])
+        if id(obs) in first:
+            assert forces.tobytes() == first[id(obs)].tobytes()
+        first[id(obs)] = forces
+
+
 def test_scratch_carries_nothing_from_call_to_call(libm_reference):
     """The compiled step's scratch lives in the controller (no allocation per call): calls
-    with more UAVs than it was built for, fewer, and the same again give the reference's
-    forces every time, and the same snapshot twice gives the same forces."""
+    with more UAVs than it was built for (a larger copy), fewer (the same scratch, a
+    different layout), beside a merged ellipse or not, and the same snapshot again give
+    the reference's forces every time."""
     world = load_world("worlds/training.toml")
     controller = make_controller("fepf1", world)
     rng = np.random.default_rng(3)
     near = beside_the_blocking_pair(world, controller, rng)
     assert (controller.interactions(near).kind == fields.KIND_MERGED).any()
-    snapshots = [near] + [random_observation(world, rng) for _ in range(3)] + [crowd_observation(world, rng, 40)]
-    snapshots = snapshots + snapshots[::-1]
-    first = {}
-    for k, obs in enumerate(snapshots):
-        forces = controller(obs)
-        a = obs.active
-        assert np.array_equal(forces[a], controller.reference(obs)[a])
-        key = id(obs)
-        if key in first:
-            assert np.array_equal(forces, first[key])
-        first[key] = forces
+    snapshots = [near, first_uavs(near, 2)] + [random_observation(world, rng) for _ in range(3)]
+    snapshots += [first_uavs(snapshots[2], 1), crowd_observation(world, rng, 40)]
+    check_call_sequence(controller, snapshots + snapshots[::-1])
     assert controller.kernel.capacity == len(world.uavs) < 40
 
 
-def test_the_kernel_refuses_scratch_too_small():
+def test_scratch_carries_nothing_on_the_grid_path(libm_reference):
+    """The same with more than DENSE_UAVS flying, so the UAV grid's cells live in the scratch."""
+    from fepf_pymunk.controllers.kernel import DENSE_UAVS
+    world = big_world(40)
+    controller = make_controller("fepf1", world)
+    rng = np.random.default_rng(8)
+    crowd = [crowd_observation(world, rng, 40) for _ in range(2)]
+    crowd = [Observation(**{**obs.__dict__, "positions": obs.positions * 0.2}) for obs in crowd]  # dense: many pairs
+    snapshots = [crowd[0], first_uavs(crowd[1], DENSE_UAVS + 6), crowd[1], first_uavs(crowd[0], 10)]
+    assert sum(len(controller.interactions(obs)) for obs in snapshots) > 200
+    check_call_sequence(controller, snapshots + snapshots[::-1])
+
+
+def test_the_kernel_checks_its_scratch_and_shapes():
+    """Nothing is bounds-checked inside the compiled step: it refuses scratch one slot too
+    small, and arrays of the wrong length, instead of writing past them."""
     from fepf_pymunk.controllers.kernel import fepf_forces
     world = load_world("worlds/training.toml")
     controller = make_controller("fepf1", world)
-    obs = crowd_observation(world, np.random.default_rng(4), 40)
+    obs = random_observation(world, np.random.default_rng(4))
+    n = len(obs.positions)
+    args = (obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals, obs.active)
+    tables = controller.kernel.tables
+    out = np.empty((n, 2))
+    fepf_forces(*args, tables, out)  # exactly the room it needs
+    assert np.array_equal(out, controller(obs))
     with pytest.raises(ValueError, match="scratch"):
-        fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals, obs.active,
-                    controller.kernel.tables, np.empty((40, 2)))
+        fepf_forces(*args, tables[:-1].copy(), out)
+    big = crowd_observation(world, np.random.default_rng(4), 40)
+    with pytest.raises(ValueError, match="scratch"):
+        fepf_forces(big.positions, big.velocities, big.radii, big.speeds, big.masses, big.goals, big.active,
+                    tables, np.empty((40, 2)))
+    with pytest.raises(ValueError, match="shape"):
+        fepf_forces(*args, tables, np.empty((n - 1, 2)))
+    with pytest.raises(ValueError, match="row per UAV"):
+        fepf_forces(*args[:2], obs.radii[:-1], *args[3:], tables, out)
+
+
+UAV_A = """
+[[uav]]
+name = "a"
+start = [20.0, 20.0]
+goal = [200.0, 200.0]
+radius = 0.4
+speed = 7.0
+"""
+
+
+def kernel_hulls(controller):
+    """The padded polygon edges as the compiled step reads them from its tables."""
+    from fepf_pymunk.controllers import kernel
+    t = controller.kernel.tables
+    start = t[kernel.H_HULLS:kernel.H_HULLS + 2].astype(int)
+    return t[start[0]:start[1]].reshape(2, int(t[kernel.H_N_HULLS]), int(t[kernel.H_HULL_EDGES]), 2)
+
+
+def test_hull_distance_near_a_vertex_at_subnormal_scale(write_world):
+    """Squared distances that underflow to subnormals carry no relative precision: the
+    edge pre-filter must still never skip the nearest edge (it did with a purely relative
+    margin)."""
+    from conftest import world_text
+    from fepf_pymunk.controllers.kernel import _hull_surface
+    world = load_world(write_world(world_text(UAV_A, """
+    [[obstacle]]
+    name = "tri"
+    polygon = [[0.0, 10.0], [0.0, 0.0], [10.0, 10.0]]
+    """)))
+    controller = make_controller("fepf1", world)
+    hulls = kernel_hulls(controller)
+    rng = np.random.default_rng(0)
+    scale = 2.0 ** -537  # squares of about 2**-1074: the smallest subnormals
+    c = rng.uniform(0.3, 2.0, 100_000) * scale
+    a = c * rng.uniform(0, 0.5, c.size)
+    points = np.stack([c + a, a - c], axis=1)
+    dist, near = world.obstacle_set.surface_pairs(points, np.zeros(len(points), dtype=int), hull=True)
+    got = np.array([_hull_surface(x, y, hulls, 0) for x, y in points])
+    assert np.array_equal(got[:, 0], dist) and np.array_equal(got[:, 1:], near)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the reference's numpy warns of NaN
+def test_non_finite_velocities_give_the_references_forces(libm_reference):
+    """A (NaN, inf) velocity: the thrust limit's shortcut must take the exact path (a NaN
+    squared norm compares false either way round)."""
+    world = load_world("worlds/training.toml")
+    controller = make_controller("fepf1", world)
+    rng = np.random.default_rng(5)
+    for bad in ([np.nan, -np.inf], [np.inf, np.nan], [np.nan, 1.0], [np.inf, 0.0]):
+        for active in (True, False):
+            obs = random_observation(world, rng)
+            obs.velocities[0] = bad
+            obs.active[0] = active
+            got, want = controller(obs), controller.reference(obs)
+            a = obs.active
+            assert got[a].tobytes() == want[a].tobytes(), (bad, active, got[0], want[0])

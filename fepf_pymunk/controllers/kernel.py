@@ -18,8 +18,8 @@ Call overhead: at 14 UAVs the whole step is a few microseconds, so what numba do
 it counts. The step is compiled without reference counting (``_nrt=False``) and allocates
 nothing: the static tables and the scratch are one flat array (``pack_tables``), the
 result array comes from the caller. Measured at 14 UAVs, reference counting (atomic
-operations for every array handed to a helper) was a quarter of the step, and each array
-argument or allocation about 0.1-0.2 us with the flight loop's cold caches.
+operations for every array handed to a helper) was a quarter of the step replayed hot,
+and each array argument or allocation about 0.1-0.2 us with the flight loop's cold caches.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from fepf_pymunk.obstacles import ObstacleSet
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
 GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
 PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
+TINY_SQ = 1e-300            # [m^2] absolute slack of that margin, for squares too small to carry a relative one
 BELOW = 1.0 - 1e-9         # squared-norm acceptances keep this margin; near the limit the exact test decides
 DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, without the grid
 
@@ -149,14 +150,17 @@ def pack_tables(params: np.ndarray, discs: np.ndarray, hulls: np.ndarray, ell: n
 class KernelData:
     """Everything about a world and a genome the kernel needs, packed once at build, and
     the kernel's scratch. The scratch is rewritten before it is read on every call, so
-    calls stay independent; the kernel holds the GIL, so two threads cannot share it."""
+    calls stay independent. Threads may share it: the kernel is compiled without
+    ``nogil``, so calls are serialised by the GIL (a ``nogil`` or ``parallel`` kernel would
+    need scratch of its own per call)."""
 
     obstacles: ObstacleSet
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
     capacity: int       # UAVs the scratch in ``tables`` has room for
 
     def tables_for(self, n_uavs: int) -> np.ndarray:
-        """``tables``, or for more UAVs than it has room for a copy with a larger scratch."""
+        """``tables``, or for more UAVs than it has room for a copy with a larger scratch
+        (allocated on every such call: no flight makes one, see ``Fepf.build``)."""
         if n_uavs <= self.capacity:
             return self.tables
         end = int(self.tables[H_SCRATCH])
@@ -194,8 +198,9 @@ class KernelData:
 
 
 # ---------------------------------------------------------------- the compiled part
-# min / max of equal arguments can differ from numpy's only in the sign of zero, which no
-# path here turns into a different value
+# builtin min / max differ from numpy's in two ways: of equal arguments only in the sign of
+# zero, which no path here turns into a different value; and with NaN (numpy propagates it,
+# builtins return whichever argument wins the comparison), handled where a force needs it
 
 
 @njit(cache=True, _nrt=False)
@@ -320,7 +325,7 @@ def _hull_surface(px, py, hulls, row):
             d = math.hypot(ex, ey)
             if d < best:  # np.argmin: the first smallest
                 best, nx, ny = d, qx, qy
-                best_sq = d * d * PREFILTER
+                best_sq = d * d * PREFILTER + TINY_SQ
         if (ay > py) != (by > py):
             if px < ax + (py - ay) * (bx - ax) / (by - ay):
                 crossings += 1
@@ -358,11 +363,16 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
 def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     """One FEPF step: the forces (N, 2) [N] into ``out``; see the module docstring.
 
-    Compiled without numba's reference counting and allocates nothing: with it, each array
-    argument cost a heap allocation and every array handed to a helper in the inner loops
-    two atomic operations, together a third of a 14-UAV step. Scratch comes from the end
-    of ``tables`` (``KernelData.tables_for``)."""
+    Compiled without numba's reference counting and allocates nothing: with it, every
+    array handed to a helper in the inner loops cost two atomic operations (a quarter of a
+    14-UAV step replayed hot), and each array argument a heap-allocated wrapper. Scratch
+    comes from the end of ``tables`` (``KernelData.tables_for``). Nothing is bounds-checked
+    inside, so the shapes are checked here."""
     n = pos.shape[0]
+    if not (out.shape[0] == n and out.shape[1] == 2 and pos.shape[1] == 2 and vel.shape[0] == n
+            and vel.shape[1] == 2 and goals.shape[0] == n and goals.shape[1] == 2 and radii.shape[0] == n
+            and speeds.shape[0] == n and masses.shape[0] == n and active.shape[0] == n):
+        raise ValueError("fepf_forces: every UAV array needs one row per UAV and out the shape (N, 2)")
     start = tables[H_PARAMS:H_SCRATCH + 1]
     n_hulls, n_edges, n_pairs = int(tables[H_N_HULLS]), int(tables[H_HULL_EDGES]), int(tables[H_N_PAIRS])
     params = tables[int(start[0]):int(start[1])].reshape((CONST_ROW + 1, PARAM_COLS))
@@ -556,7 +566,8 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         vx, vy = field[i, 0] / fd * scale, field[i, 1] / fd * scale
         ax, ay = (vx - vel[i, 0]) / response, (vy - vel[i, 1]) / response
         k = 1.0  # the thrust limit: a demand surely below it (most steps) needs no hypot
-        if ax * ax + ay * ay > max_accel * max_accel * BELOW:
+        if not ax * ax + ay * ay <= max_accel * max_accel * BELOW:  # NaN and inf take the exact path
             an = math.hypot(ax, ay)
-            k = min(1.0, max_accel / max(an, 1e-12))
+            # np.maximum / np.minimum propagate NaN, builtin max / min may not
+            k = min(1.0, max_accel / max(an, 1e-12)) if an == an else an
         out[i, 0], out[i, 1] = masses[i] * (ax * k), masses[i] * (ay * k)
