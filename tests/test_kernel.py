@@ -21,6 +21,16 @@ from fepf_pymunk.world import load_world
 WORLDS = ["worlds/training.toml", "worlds/shapes.toml", "worlds/training-faces.toml",
           "tests/worlds/symmetric.toml", "tests/worlds/head-on.toml", "tests/worlds/gnron.toml"]
 
+# one UAV, for worlds written by a test
+UAV_A = """
+[[uav]]
+name = "a"
+start = [20.0, 20.0]
+goal = [200.0, 200.0]
+radius = 0.4
+speed = 7.0
+"""
+
 
 @vectorize(["float64(float64, float64)"])
 def libm_atan2(y, x):
@@ -118,14 +128,7 @@ def test_compiled_step_on_random_snapshots(libm_reference, case):
 
 def test_nobody_flying_and_no_obstacles(libm_reference, write_world):
     from conftest import world_text
-    world = load_world(write_world(world_text("""
-    [[uav]]
-    name = "a"
-    start = [20.0, 20.0]
-    goal = [200.0, 200.0]
-    radius = 0.4
-    speed = 7.0
-    """)))
+    world = load_world(write_world(world_text(UAV_A)))
     controller = make_controller("fepf1", world)
     obs = random_observation(world, np.random.default_rng(1))
     assert np.array_equal(controller(obs), controller.reference(obs))
@@ -308,14 +311,6 @@ def test_the_kernel_checks_its_scratch_and_shapes():
         fepf_forces(*args[:2], obs.radii[:-1], *args[3:], tables, out)
 
 
-UAV_A = """
-[[uav]]
-name = "a"
-start = [20.0, 20.0]
-goal = [200.0, 200.0]
-radius = 0.4
-speed = 7.0
-"""
 
 
 def kernel_hulls(controller):
