@@ -22,9 +22,10 @@ from fepf_pymunk.oracle import skfuzzy_simulation
 
 BATCH = 10_000
 ROUNDS = 5
+SCALAR_EVALS = 100  # scikit-fuzzy evaluations one at a time per round
 
 
-def per_eval_engine(fis, x1, x2, repeats=30) -> float:
+def per_eval_engine(fis, x1, x2, repeats=6) -> float:
     fis(x1, x2)
     best = np.inf
     for _ in range(repeats):
@@ -34,7 +35,7 @@ def per_eval_engine(fis, x1, x2, repeats=30) -> float:
     return best / len(x1)
 
 
-def per_eval_compiled(fis1, fis2, system, x1, x2, repeats=30) -> float:
+def per_eval_compiled(fis1, fis2, system, x1, x2, repeats=6) -> float:
     packed = pack_fuzzy(fis1, fis2)
     infer_many(x1, x2, packed, system)  # compile, or load from the cache
     best = np.inf
@@ -45,7 +46,7 @@ def per_eval_compiled(fis1, fis2, system, x1, x2, repeats=30) -> float:
     return best / len(x1)
 
 
-def per_eval_skfuzzy_scalar(sim, x1, x2, n=300) -> float:
+def per_eval_skfuzzy_scalar(sim, x1, x2, n=SCALAR_EVALS) -> float:
     t0 = time.perf_counter()
     for k in range(n):
         sim.input["a"], sim.input["b"] = float(x1[k]), float(x2[k])
@@ -70,11 +71,11 @@ def main() -> None:
         x2 = rng.uniform(b.lo, min(b.hi, b.c * 1.5), BATCH)
         ours = scalar = array = compiled = np.inf
         for r in range(ROUNDS):  # interleaved, best of each: a slow moment of the machine hits all alike
-            ours = min(ours, per_eval_engine(fis, x1, x2, repeats=6))
+            ours = min(ours, per_eval_engine(fis, x1, x2))
             # a fresh simulation and fresh inputs each round: scikit-fuzzy caches results by input
-            scalar = min(scalar, per_eval_skfuzzy_scalar(skfuzzy_simulation(fis), x1[100 * r:], x2[100 * r:], n=100))
+            scalar = min(scalar, per_eval_skfuzzy_scalar(skfuzzy_simulation(fis), x1[SCALAR_EVALS * r:], x2[SCALAR_EVALS * r:]))
             array = min(array, per_eval_skfuzzy_array(skfuzzy_simulation(fis), x1, x2))
-            compiled = min(compiled, per_eval_compiled(fis1, fis2, system, x1, x2, repeats=6))
+            compiled = min(compiled, per_eval_compiled(fis1, fis2, system, x1, x2))
         print(f"{name + ', batch 10,000 vs one at a time':<56} {ours * 1e6:>10.3f} {scalar * 1e6:>13.1f} "
               f"{scalar / ours:>8.0f}x")
         print(f"{name + ', batch 10,000 vs skfuzzy array mode':<56} {ours * 1e6:>10.3f} {array * 1e6:>13.1f} "

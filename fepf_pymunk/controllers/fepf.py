@@ -63,7 +63,7 @@ class Fepf:
             n = len(obs.positions)
             out = np.empty((n, 2))
             fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
-                        obs.active, k.tables if n <= k.capacity else k.tables_for(n), out)
+                        obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
             return out
         return self.reference(obs)
 

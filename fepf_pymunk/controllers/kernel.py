@@ -158,11 +158,9 @@ class KernelData:
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
     capacity: int       # UAVs the scratch in ``tables`` has room for
 
-    def tables_for(self, n_uavs: int) -> np.ndarray:
-        """``tables``, or for more UAVs than it has room for a copy with a larger scratch
-        (allocated on every such call: no flight makes one, see ``Fepf.build``)."""
-        if n_uavs <= self.capacity:
-            return self.tables
+    def larger_tables(self, n_uavs: int) -> np.ndarray:
+        """A copy of ``tables`` with scratch for ``n_uavs``, for a call with more UAVs than
+        ``capacity`` (allocated on every such call: no flight makes one, see ``Fepf.build``)."""
         end = int(self.tables[H_SCRATCH])
         return np.concatenate([self.tables[:end], np.zeros(scratch_size(n_uavs, int(self.tables[H_N_PAIRS])))])
 
@@ -366,7 +364,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     Compiled without numba's reference counting and allocates nothing: with it, every
     array handed to a helper in the inner loops cost two atomic operations (a quarter of a
     14-UAV step replayed hot), and each array argument a heap-allocated wrapper. Scratch
-    comes from the end of ``tables`` (``KernelData.tables_for``). Nothing is bounds-checked
+    comes from the end of ``tables`` (``KernelData.larger_tables``). Nothing is bounds-checked
     inside, so the shapes are checked here."""
     n = pos.shape[0]
     if not (out.shape[0] == n and out.shape[1] == 2 and pos.shape[1] == 2 and vel.shape[0] == n
@@ -386,7 +384,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     n1 = max(n, 1)
     n_float, n_int = scratch_counts(n, n_pairs)
     if tables.shape[0] - int(start[5]) < n_float + n_int:
-        raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.tables_for)")
+        raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.larger_tables)")
     fwork = tables[int(start[5]):int(start[5]) + n_float]
     iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
     consts = params[CONST_ROW]
