@@ -130,10 +130,12 @@ def _cmd_matrix(args) -> int:
 
 def _cmd_generate(args) -> int:
     from fepf_pymunk import atomic
-    from fepf_pymunk.generator import generate
+    from fepf_pymunk.generator import generate, paper_obstacles
     from fepf_pymunk.world import parse_world
     from fepf_pymunk.worldfile import format_world
     import tomllib
+    if args.obstacles is None:
+        args.obstacles = paper_obstacles(args.uavs)
     for flag, value, least in (("--uavs", args.uavs, 1), ("--obstacles", args.obstacles, 0)):
         if value < least:
             raise InputError(args.out, flag, f"must be at least {least}, got {value}")
@@ -236,10 +238,12 @@ def build_parser() -> argparse.ArgumentParser:
     mat.add_argument("--out", metavar="FILE.md")
     mat.set_defaults(func=_cmd_matrix)
 
-    gen = sub.add_parser("generate", help="write a random Monte Carlo world file (Sec. 4.1.2)")
+    gen = sub.add_parser("generate", help="write a random Monte Carlo world file (Sec. 4.1.2) at the paper's density "
+                                          "(the region grows with sqrt(N) beyond 14 UAVs)")
     gen.add_argument("--uavs", type=int, required=True)
     gen.add_argument("--seed", type=int, required=True)
-    gen.add_argument("--obstacles", type=int, default=6)
+    gen.add_argument("--obstacles", type=int, default=None,
+                     help="obstacles (default: the paper's density, 6 per 14 UAVs, at least 6)")
     gen.add_argument("-o", "--out", required=True, metavar="FILE.toml")
     gen.set_defaults(func=_cmd_generate)
 

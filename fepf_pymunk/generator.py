@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from fepf_pymunk.geometry import convex_hull
 from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
@@ -22,6 +23,9 @@ from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
 SPEED_RANGE_MPS = (6.5, 7.5)   # the paper's speeds
 RADIUS_RANGE_M = (0.2, 0.6)    # the paper's radii
 DIGITS = 3                     # decimals written to the file
+PAPER_UAVS = 14                # the paper's density: this many UAVs ...
+PAPER_OBSTACLES = 6            # ... and this many obstacles per PAPER_SIDE_M x PAPER_SIDE_M
+PAPER_SIDE_M = 300.0           # [m]
 
 
 @dataclass(frozen=True)
@@ -38,10 +42,48 @@ class GeneratorSettings:
     max_time: float = 150.0          # [s]
     attempts: int = 20_000           # rejection-sampling budget
 
+    @classmethod
+    def paper_density(cls, n_uavs: int) -> "GeneratorSettings":
+        """The paper's world (300 m, up to 14 UAVs) or, for more UAVs, that world magnified
+        by sqrt(N / 14): side, start/goal bands and max_time grow with it, so UAVs and
+        obstacles per square metre, spacings and obstacle sizes stay the paper's."""
+        scale = math.sqrt(max(n_uavs, PAPER_UAVS) / PAPER_UAVS)
+        base = cls()
+        if scale == 1.0:
+            return base
+        grow = lambda v: round(v * scale, DIGITS)  # noqa: E731  (as the file writes them)
+        return cls(size=grow(base.size), band=grow(base.band), max_time=grow(base.max_time))
+
+
+def paper_obstacles(n_uavs: int) -> int:
+    """Obstacles at the paper's density for a world of ``n_uavs`` (6 up to 14 UAVs)."""
+    return round(PAPER_OBSTACLES * max(n_uavs, PAPER_UAVS) / PAPER_UAVS)
+
+
+class _Neighbours:
+    """Points in a grid of cells of the spacing: only the 3 x 3 cells around a candidate
+    can hold a point closer than the spacing, so each check is a few exact distances."""
+
+    def __init__(self, spacing: float):
+        self.cell = spacing
+        self.cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
+
+    def _key(self, p) -> tuple[int, int]:
+        return math.floor(p[0] / self.cell), math.floor(p[1] / self.cell)
+
+    def clear_of(self, p, spacing: float) -> bool:
+        """``all(math.dist(p, q) >= spacing)`` over every point added, exactly."""
+        kx, ky = self._key(p)
+        return all(math.dist(p, q) >= spacing for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                   for q in self.cells.get((kx + dx, ky + dy), ()))
+
+    def add(self, p) -> None:
+        self.cells.setdefault(self._key(p), []).append(p)
+
 
 def _uavs(n: int, rng: np.random.Generator, s: GeneratorSettings) -> list[UavSpec]:
     lo, hi = s.edge_margin, s.band
-    starts, goals, uavs = [], [], []
+    starts, goals, uavs = _Neighbours(s.min_spacing), _Neighbours(s.min_spacing), []
     for i in range(n):
         for _ in range(s.attempts):
             side = int(rng.integers(4))            # 0 west, 1 east, 2 south, 3 north
@@ -58,15 +100,13 @@ def _uavs(n: int, rng: np.random.Generator, s: GeneratorSettings) -> list[UavSpe
                 start, goal = (along_start, y0), (along_goal, y1)
             start = tuple(round(v, DIGITS) for v in start)
             goal = tuple(round(v, DIGITS) for v in goal)
-            if all(math.dist(start, p) >= s.min_spacing for p in starts) and \
-               all(math.dist(goal, p) >= s.min_spacing for p in goals) and \
-               all(math.dist(start, p) >= s.min_spacing for p in goals) and \
-               all(math.dist(goal, p) >= s.min_spacing for p in starts):
+            if starts.clear_of(start, s.min_spacing) and goals.clear_of(goal, s.min_spacing) and \
+               goals.clear_of(start, s.min_spacing) and starts.clear_of(goal, s.min_spacing):
                 break
         else:
             raise ValueError(f"cannot place {n} UAVs {s.min_spacing:g} m apart in the bands")
-        starts.append(start)
-        goals.append(goal)
+        starts.add(start)
+        goals.add(goal)
         uavs.append(UavSpec(f"UAV{i + 1}", start, goal, round(float(rng.uniform(*RADIUS_RANGE_M)), DIGITS),
                             round(float(rng.uniform(*SPEED_RANGE_MPS)), DIGITS)))
     return uavs
@@ -75,7 +115,7 @@ def _uavs(n: int, rng: np.random.Generator, s: GeneratorSettings) -> list[UavSpe
 def _shape(kind: str, center: np.ndarray, extent: float, rng: np.random.Generator) -> np.ndarray:
     if kind == "triangle":
         angles = np.sort(rng.uniform(0, 2 * np.pi, 3))
-        while np.max(np.diff(np.concatenate([angles, [angles[0] + 2 * np.pi]]))) > 0.8 * np.pi:
+        while _widest_gap(angles) > 0.8 * np.pi:
             angles = np.sort(rng.uniform(0, 2 * np.pi, 3))  # reject slivers
         pts = center + 0.5 * extent * np.stack([np.cos(angles), np.sin(angles)], axis=1)
     elif kind == "rectangle":
@@ -92,15 +132,57 @@ def _shape(kind: str, center: np.ndarray, extent: float, rng: np.random.Generato
     return np.round(pts, DIGITS)
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(axis=1) / (ab * ab).sum(axis=1), 0, 1)
-    return np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+def _widest_gap(angles: np.ndarray) -> float:
+    """The largest angular gap between three sorted angles, around the circle [rad]."""
+    a0, a1, a2 = angles.tolist()
+    return max(a1 - a0, a2 - a1, (a0 + 2 * math.pi) - a2)
+
+
+@njit(cache=True, _nrt=False)
+def _near_end(ends, centroid, radius, clearance):
+    """``np.linalg.norm(ends - centroid, axis=1).min() - radius < clearance``, the same
+    operations per end, stopping at the first end that decides it."""
+    cx, cy = centroid[0], centroid[1]
+    for e in range(ends.shape[0]):
+        dx, dy = ends[e, 0] - cx, ends[e, 1] - cy
+        if math.sqrt(dx * dx + dy * dy) - radius < clearance:
+            return True
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def _near_path(starts, goals, centroid, clearance):
+    """Whether ``centroid`` is within ``clearance`` of some UAV's straight path: the
+    segment distance numpy computed (t = clip((p - a).(b - a) / |b - a|^2, 0, 1),
+    |a + t (b - a) - p|), the same operations per segment, stopping at the first."""
+    px, py = centroid[0], centroid[1]
+    for j in range(starts.shape[0]):
+        ax, ay = starts[j, 0], starts[j, 1]
+        abx, aby = goals[j, 0] - ax, goals[j, 1] - ay
+        t = ((px - ax) * abx + (py - ay) * aby) / (abx * abx + aby * aby)
+        t = min(max(t, 0.0), 1.0)
+        dx, dy = (ax + t * abx) - px, (ay + t * aby) - py
+        if math.sqrt(dx * dx + dy * dy) < clearance:
+            return True
+    return False
+
+
+def _too_close(centroid: np.ndarray, radius: float, centres: np.ndarray, radii: np.ndarray, gap: float) -> bool:
+    """``any(norm(centroid - c) - radius - r < gap)`` over the placed obstacles, exactly: an
+    array pass decides all but the pairs within a rounding margin, which are decided with
+    the same per-pair expression as always (linalg.norm of one vector)."""
+    d = np.hypot(centres[:, 0] - centroid[0], centres[:, 1] - centroid[1]) - radius - radii
+    margin = 1e-9 * (1.0 + np.abs(d) + radius + radii)
+    if (d < gap - margin).any():
+        return True
+    near = np.flatnonzero(d <= gap + margin)
+    return any(np.linalg.norm(centroid - centres[j]) - radius - radii[j] < gap for j in near)
 
 
 def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: GeneratorSettings) -> list[ObstacleSpec]:
     kinds = ("triangle", "rectangle", "convex")
-    placed: list[tuple[np.ndarray, float]] = []   # (points, bounding radius)
+    placed_centre = np.zeros((k, 2))   # centroids and bounding radii of the obstacles placed so far
+    placed_radius = np.zeros(k)
     obstacles = []
     starts = np.array([u.start for u in uavs])
     goals = np.array([u.goal for u in uavs])
@@ -114,25 +196,27 @@ def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: Generat
             pts = _shape(kind, center, extent, rng)
             centroid = pts.mean(axis=0)
             radius = float(np.linalg.norm(pts - centroid, axis=1).max())
-            if np.linalg.norm(ends - centroid, axis=1).min() - radius < s.goal_clearance:
+            # all three must hold; the cheapest and most selective test goes first
+            if _near_path(starts, goals, centroid, s.aligned_clearance):
                 continue
-            if any(np.linalg.norm(centroid - q.mean(axis=0)) - radius - r < s.min_obstacle_gap for q, r in placed):
+            if _near_end(ends, centroid, radius, s.goal_clearance):
                 continue
-            if _segment_distance(centroid, starts, goals).min() < s.aligned_clearance:
+            if n and _too_close(centroid, radius, placed_centre[:n], placed_radius[:n], s.min_obstacle_gap):
                 continue
             break
         else:
             raise ValueError(f"cannot place {k} obstacles {s.min_obstacle_gap:g} m apart clear of the UAVs' "
                              "starts, goals and straight paths")
-        placed.append((pts, radius))
+        placed_centre[n], placed_radius[n] = centroid, radius
         obstacles.append(ObstacleSpec(f"{kind}{n + 1}", "polygon", vertices=tuple(map(tuple, pts.tolist()))))
     return obstacles
 
 
-def generate(n_uavs: int, seed: int, n_obstacles: int = 6, settings: GeneratorSettings | None = None,
+def generate(n_uavs: int, seed: int, n_obstacles: int = PAPER_OBSTACLES, settings: GeneratorSettings | None = None,
              name: str | None = None) -> WorldSpec:
-    """A random world; the same arguments always give the same world."""
-    s = settings or GeneratorSettings()
+    """A random world; the same arguments always give the same world. Without
+    ``settings``, at the paper's density (``GeneratorSettings.paper_density``)."""
+    s = settings or GeneratorSettings.paper_density(n_uavs)
     if n_uavs < 1:
         raise ValueError("needs at least one UAV")
     if n_obstacles < 0:

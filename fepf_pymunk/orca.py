@@ -97,6 +97,7 @@ class OrcaSpace:
         self.positions = np.array([u.start for u in world.uavs], dtype=float)
         self.velocities = np.zeros((n, 2))
         self.active = np.ones(n, dtype=bool)
+        self.n_active = n
         self.contacts: list[Contact] = []
         self._touching: set[tuple[int, int]] = set()
         self._steps = 0
@@ -184,6 +185,7 @@ class OrcaSpace:
         """An arrived UAV leaves the airspace: ORCA keeps the agent, so it is moved far away."""
         if self.active[i]:
             self.active[i] = False
+            self.n_active -= 1
             self.velocities[i] = 0.0
             self.sim.set_agent_position(int(i), (-1e6 - 1e3 * i, -1e6))
             self.sim.set_agent_max_speed(int(i), 0.0)

@@ -1,4 +1,10 @@
-"""The flight loop: observe, control, step the physics, record; one function, any controller."""
+"""The flight loop: observe, control, step the physics, record; one function, any controller.
+
+Per control step the loop makes a handful of calls whatever the number of UAVs: the
+controller, the physics step (pymunk, a few batch calls), one compiled bookkeeping pass
+(path lengths, region exits, arrivals, progress and giving up) and one compiled
+separation measurement. Python runs per UAV only at events (an arrival, an exit).
+"""
 
 from __future__ import annotations
 
@@ -7,16 +13,17 @@ import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
 
 from fepf_pymunk.controllers.base import Controller, Observation
-from fepf_pymunk.geometry import norm2
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
+from fepf_pymunk.separation import SeparationMeter, meter_step
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
 
 
 PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
+ARRIVED, EXITED = 1, 2  # event bits of one UAV in one step (account_step)
 
 
 @dataclass(frozen=True)
@@ -28,14 +35,18 @@ class RegionExit:
 
 @dataclass
 class Flight:
-    """Everything a run produced: trajectories for pictures, events and running metrics."""
+    """Everything a run produced: trajectories for pictures, events and running metrics.
+
+    The trajectory arrays hold every ``record_every``-th state and the last one
+    (``recorded_steps`` says which); every metric was measured at every step.
+    """
 
     world: WorldSpec
     controller: str
-    times: np.ndarray          # (T+1,) [s]
-    positions: np.ndarray      # (T+1, N, 2) [m]
-    velocities: np.ndarray     # (T+1, N, 2) [m/s]
-    active: np.ndarray         # (T+1, N) bool: flying at that sample
+    times: np.ndarray          # (R,) [s] of the recorded states
+    positions: np.ndarray      # (R, N, 2) [m]
+    velocities: np.ndarray     # (R, N, 2) [m/s]
+    active: np.ndarray         # (R, N) bool: flying at that sample
     arrival_time: np.ndarray   # (N,) [s], NaN if it never arrived
     path_length: np.ndarray    # (N,) [m]
     min_separation: np.ndarray  # (N,) [m] smallest gap to any other UAV or obstacle
@@ -50,131 +61,84 @@ class Flight:
     seed: int | None = None
     clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
     extra: dict = field(default_factory=dict)
+    record_every: int = 1      # K: every K-th state was recorded (and the last)
+    recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
 
     @property
     def sim_time(self) -> float:
         return float(self.times[-1])
 
-
-def separations(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
-                world: WorldSpec) -> np.ndarray:
-    """Smallest surface-to-surface gap from each active UAV to any other active UAV or any
-    obstacle's true shape, never negative; inactive UAVs get +inf.
-
-    Exact, but not dense: each UAV is checked against its few nearest centres (k-d tree)
-    and only rows whose answer those cannot prove are compared with everything.
-    """
-    idx = np.flatnonzero(active)
-    out = np.full(len(positions), np.inf)
-    if len(idx) == 0:
-        return out
-    p, r = positions[idx], radii[idx]
-    best = _nearest_uav_gap(p, r)
-    obstacles = world.obstacle_set
-    if len(obstacles):
-        best = np.minimum(best, _nearest_obstacle_gap(p, r, obstacles))
-    out[idx] = np.maximum(best, 0.0)
-    return out
+    def sample_at(self, t: float) -> int:
+        """Index of the last recorded state at or before time ``t`` [s]."""
+        return max(0, int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1)
 
 
-NEAREST_CANDIDATES = 6  # centres each UAV is checked against before any fallback
-DENSE_PAIRS = 256       # up to this many pairs, comparing everything is cheaper than a k-d tree
+@njit(cache=True, _nrt=False)
+def account_step(now, before, flying, goals, tolerance, width, height, inside, path, closest, last_progress,
+                 time, progress_m, events, give_up_after, speeds, time_limit):
+    """One control step's bookkeeping for every UAV, in place: path lengths, region exits,
+    arrivals, progress toward the goal. ``events[i]`` gets ARRIVED / EXITED bits. Returns
+    (UAVs with an event, whether the flight should give up): with ``give_up_after`` >= 0,
+    it gives up when every UAV still flying after this step's arrivals is stuck (no
+    progress for that long) or late (cannot arrive in time even at its speed limit)."""
+    n_events = 0
+    left = False
+    hopeless = True
+    for i in range(now.shape[0]):
+        events[i] = 0
+        if not flying[i]:
+            continue
+        x, y = now[i, 0], now[i, 1]
+        path[i] += math.hypot(x - before[i, 0], y - before[i, 1])
+        in_region = (x >= 0) and (x <= width) and (y >= 0) and (y <= height)
+        ev = 0
+        if inside[i] and not in_region:
+            ev |= EXITED
+        inside[i] = in_region
+        dist = math.hypot(x - goals[i, 0], y - goals[i, 1])
+        if dist <= tolerance:
+            ev |= ARRIVED
+        if dist < closest[i] - progress_m:
+            closest[i] = dist
+            last_progress[i] = time
+        if not ev & ARRIVED:
+            left = True
+            stuck = time - last_progress[i] > give_up_after
+            late = dist - tolerance > speeds[i] * (time_limit - time)
+            if not (stuck or late):
+                hopeless = False
+        events[i] = ev
+        if ev:
+            n_events += 1
+    return n_events, give_up_after >= 0 and left and hopeless
 
 
-def _nearest_uav_gap(p: np.ndarray, r: np.ndarray) -> np.ndarray:
-    n = len(p)
-    if n < 2:
-        return np.full(n, np.inf)
-    if n * n <= DENSE_PAIRS:
-        gap = norm2(p[:, None] - p[None]) - r[:, None] - r[None]
-        np.fill_diagonal(gap, np.inf)
-        return gap.min(axis=1)
-    k = min(n, NEAREST_CANDIDATES + 1)
-    d, j = cKDTree(p).query(p, k=k)
-    d, j = d[:, 1:], j[:, 1:]  # the first hit is the UAV itself
-    best = (d - r[:, None] - r[j]).min(axis=1)
-    if k < n:  # anyone beyond the k-th centre is at least this far away
-        loose = np.flatnonzero(best > d[:, -1] - r - r.max())
-        if len(loose):
-            gap = np.linalg.norm(p[loose, None] - p[None], axis=2) - r[loose, None] - r[None]
-            gap[np.arange(len(loose)), loose] = np.inf
-            best[loose] = gap.min(axis=1)
-    return best
+B_TOLERANCE, B_WIDTH, B_HEIGHT, B_PROGRESS, B_GIVE_UP, B_LIMIT = range(6)  # scalars after 6 N floats
 
 
-def _nearest_obstacle_gap(p: np.ndarray, r: np.ndarray, obstacles) -> np.ndarray:
-    n, m = len(p), len(obstacles)
-    if n * m <= DENSE_PAIRS:
-        # exact for the obstacle whose enclosing circle is nearest, then only for those whose
-        # enclosing circle is nearer than that answer: the rest cannot be closer
-        lower = norm2(p[:, None] - obstacles.bound_center[None]) - obstacles.bound_radius[None] - r[:, None]
-        first = np.argmin(lower, axis=1)
-        surf, _ = obstacles.surface_pairs(p, first, hull=False)
-        best = surf - r
-        ui, ki = np.nonzero(lower < best[:, None])
-        keep = ki != first[ui]
-        if keep.any():
-            ui, ki = ui[keep], ki[keep]
-            surf, _ = obstacles.surface_pairs(p[ui], ki, hull=False)
-            np.minimum.at(best, ui, surf - r[ui])
-        return best
-    k = min(m, NEAREST_CANDIDATES)
-    d, kk = obstacles.bound_tree.query(p, k=k)
-    d, kk = d.reshape(n, k), kk.reshape(n, k)
-    surf, _ = obstacles.surface_pairs(np.repeat(p, k, axis=0), kk.ravel(), hull=False)
-    best = (surf.reshape(n, k) - r[:, None]).min(axis=1)
-    if k < m:  # obstacles beyond the k-th centre are at least this far away
-        loose = np.flatnonzero(best > d[:, -1] - obstacles.bound_radius.max() - r)
-        if len(loose):
-            best[loose] = obstacles.clearance(p[loose], r[loose]).min(axis=1)
-    return best
-
-
-SEPARATION_CHUNK_ROWS = 50_000  # (step, UAV) rows measured against the obstacles at once
-
-
-def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndarray,
-                       world: WorldSpec) -> np.ndarray:
-    """``separations`` for every step of a flight at once: (T+1, N) from positions (T+1, N, 2)
-    and the (T+1, N) mask of who was flying. Measured after the flight, because nothing in
-    it steers; the same exact per-pair gaps and minima as step-by-step, bit for bit (tested),
-    without a few dozen small numpy calls per step."""
-    steps, n = active.shape
-    best = np.full((steps, n), np.inf)  # stays inf where nobody is flying
-    if n > 1:
-        if n * n <= DENSE_PAIRS:
-            gap = norm2(positions[:, :, None] - positions[:, None]) - radii[:, None] - radii[None]
-            pair_on = active[:, :, None] & active[:, None, :]
-            pair_on[:, np.arange(n), np.arange(n)] = False
-            best = np.where(pair_on, gap, np.inf).min(axis=2)
-        else:
-            for t in range(steps):
-                idx = np.flatnonzero(active[t])
-                if len(idx) > 1:
-                    best[t, idx] = _nearest_uav_gap(positions[t, idx], radii[idx])
-    obstacles = world.obstacle_set
-    t_of, i_of = np.nonzero(active)
-    if len(obstacles):
-        for lo in range(0, len(t_of), SEPARATION_CHUNK_ROWS):
-            t, i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
-            best[t, i] = np.minimum(best[t, i], _nearest_obstacle_gap(positions[t, i], radii[i], obstacles))
-    return np.maximum(best, 0.0)
-
-
-def threshold_entries(sep: np.ndarray, active: np.ndarray, threshold: float) -> np.ndarray:
-    """Entries of each UAV into the threshold (N,): below it at the start, or a flying
-    step below it after a step above it; a UAV that stops flying keeps its last state."""
-    below = sep < threshold
-    steps = np.arange(len(sep))[:, None]
-    last = np.maximum.accumulate(np.where(active, steps, 0), axis=0)  # last flying step so far
-    prev = np.take_along_axis(below, np.vstack([np.zeros((1, sep.shape[1]), dtype=int), last[:-1]]), axis=0)
-    entering = active[1:] & below[1:] & ~prev[1:]
-    return below[0].astype(int) + entering.sum(axis=0)
+@njit(cache=True, _nrt=False)
+def after_step(now, before, flying, time, book, flags, meter_floats, meter_ints):
+    """Everything the loop does after the physics step, in one compiled call (each
+    argument of a call costs numba's dispatch about 0.2 us): ``account_step`` and the
+    separation meter (``separation.meter_step``). ``book`` packs goals (N, 2), path,
+    closest, last progress and speeds (N each), then the B_* scalars; ``flags`` (2, N)
+    holds the events and the in-region flags."""
+    n = now.shape[0]
+    if book.shape[0] != 6 * n + 6 or flags.shape[0] != 2 or flags.shape[1] != n or before.shape[0] != n \
+            or flying.shape[0] != n:
+        raise ValueError("after_step: arrays of one row per UAV")
+    goals = book[:2 * n].reshape((n, 2))
+    s = book[6 * n:]
+    n_events, gave_up = account_step(now, before, flying, goals, s[B_TOLERANCE], s[B_WIDTH], s[B_HEIGHT], flags[1],
+                                     book[2 * n:3 * n], book[3 * n:4 * n], book[4 * n:5 * n], time, s[B_PROGRESS],
+                                     flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT])
+    meter_step(now, flying, meter_floats, meter_ints)
+    return n_events, gave_up
 
 
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
-        give_up_after: float | None = None) -> Flight:
+        give_up_after: float | None = None, record_every: int = 1) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
@@ -183,7 +147,11 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     has not come ``PROGRESS_M`` closer to its goal than ever before for that long:
     circling, trapped) or can no longer arrive in time even flying straight at its speed
     limit; the flight then ends there with those UAVs not arrived.
+    ``record_every`` K: keep every K-th state (and the last) in the trajectory arrays, for
+    long or large flights; the metrics are measured at every step whatever K is.
     """
+    if record_every < 1:
+        raise ValueError(f"record_every must be at least 1, got {record_every}")
     if threshold is None:
         threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
     wall = _time.perf_counter()
@@ -194,76 +162,108 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     speeds = np.array([u.speed for u in world.uavs])
     goals = np.array([u.goal for u in world.uavs], dtype=float)
     masses = np.full(n, UAV_MASS_KG)
-    w, h = world.size
+    w, h = (float(v) for v in world.size)
     limit = world.max_time if max_time is None else max_time
     max_steps = int(math.ceil(limit / world.dt - 1e-9))
+    k = int(record_every)
 
-    times = np.zeros(max_steps + 1)
-    positions = np.zeros((max_steps + 1, n, 2))
-    velocities = np.zeros((max_steps + 1, n, 2))
-    active_log = np.zeros((max_steps + 1, n), dtype=bool)
-    positions[0] = air.positions
-    active_log[0] = air.active
+    # the recorded states, allocated once (untouched rows cost no memory: np.zeros is lazy)
+    rows = max_steps + 1 if k == 1 else max_steps // k + 2
+    times = np.zeros(rows)
+    positions = np.zeros((rows, n, 2))
+    velocities = np.zeros((rows, n, 2))
+    active_log = np.zeros((rows, n), dtype=bool)
+    recorded = np.zeros(rows, dtype=np.int64)
+    # the state after each step: the record's own rows (K = 1) or two alternating slots
+    if k == 1:
+        slot_pos, slot_vel, slot_act = positions, velocities, active_log
+    else:
+        slot_pos, slot_vel, slot_act = np.zeros((2, n, 2)), np.zeros((2, n, 2)), np.zeros((2, n), dtype=bool)
+
+    def slot(step: int) -> int:
+        return step if k == 1 else step & 1
+
+    np.copyto(slot_pos[0], air.positions)
+    np.copyto(slot_vel[0], air.velocities)
+    np.copyto(slot_act[0], air.active)
+    if k > 1:
+        positions[0], velocities[0], active_log[0] = slot_pos[0], slot_vel[0], slot_act[0]
+    n_recorded = 1
+
+    meter = SeparationMeter(world, threshold, max_steps + 1)
+    meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
-    path = np.zeros(n)
-    inside = np.ones(n, dtype=bool)
+    book = np.zeros(6 * n + 6)   # after_step's packed arrays, viewed here by name
+    goals_b, path, closest, last_progress, speeds_b = (book[:2 * n].reshape(n, 2), book[2 * n:3 * n],
+                                                       book[3 * n:4 * n], book[4 * n:5 * n], book[5 * n:6 * n])
+    goals_b[:], speeds_b[:] = goals, speeds
+    closest[:] = np.hypot(air.positions[:, 0] - goals[:, 0], air.positions[:, 1] - goals[:, 1])  # best so far [m]
+    # last_progress: when each UAV last beat it by PROGRESS_M [s], from 0
+    book[6 * n + B_TOLERANCE] = world.goal_tolerance
+    book[6 * n + B_WIDTH], book[6 * n + B_HEIGHT] = w, h
+    book[6 * n + B_PROGRESS] = PROGRESS_M
+    book[6 * n + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
+    book[6 * n + B_LIMIT] = limit
+    flags = np.zeros((2, n), dtype=np.int64)
+    events = flags[0]
+    flags[1] = 1  # every UAV starts inside the region
     exits: list[RegionExit] = []
+    meter_f, meter_i = meter.floats, meter.ints
 
-    clock = {"observe": 0.0, "controller": 0.0, "physics": 0.0}
-    closest = norm2(air.positions - goals)        # best goal distance so far [m]
-    last_progress = np.zeros(n)                    # when each UAV last beat it by PROGRESS_M [s]
+    t_observe = t_controller = t_physics = 0.0
+    obstacles, size, dt = world.obstacle_set, world.size, world.dt
     gave_up = False
     step = 0
-    while step < max_steps and air.active.any():
-        t_obs = _time.perf_counter()
-        obs = Observation(time=air.time, dt=world.dt, positions=air.positions.copy(),
-                          velocities=air.velocities.copy(), radii=radii, speeds=speeds, masses=masses,
-                          goals=goals, active=air.active.copy(), obstacles=world.obstacle_set, size=world.size)
-        t0 = _time.perf_counter()
+    clock = _time.perf_counter
+    while step < max_steps and air.n_active:
+        t_obs = clock()
+        s0 = slot(step)
+        before, flying = slot_pos[s0], slot_act[s0]
+        obs = Observation(time=air.time, dt=dt, positions=before, velocities=slot_vel[s0], radii=radii,
+                          speeds=speeds, masses=masses, goals=goals, active=flying, obstacles=obstacles, size=size)
+        t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
-        t1 = _time.perf_counter()
-        before, flying = obs.positions, obs.active  # copies taken for the observation
-        air.step(forces, world.dt)
-        t2 = _time.perf_counter()
-        clock["observe"] += t0 - t_obs
-        clock["controller"] += t1 - t0
-        clock["physics"] += t2 - t1
+        t1 = clock()
+        air.step(forces, dt)
+        t2 = clock()
+        t_observe += t0 - t_obs
+        t_controller += t1 - t0
+        t_physics += t2 - t1
         step += 1
-        now = air.positions
-        path[flying] += norm2(now[flying] - before[flying])
-        in_region = (now[:, 0] >= 0) & (now[:, 0] <= w) & (now[:, 1] >= 0) & (now[:, 1] <= h)
-        for i in np.flatnonzero(flying & inside & ~in_region):
-            exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
-        inside = np.where(flying, in_region, inside)
-        dist = norm2(now - goals)
-        arrived = flying & (dist <= world.goal_tolerance)
-        for i in np.flatnonzero(arrived):
-            arrival[i] = air.time
-            air.park(int(i))
-        better = dist < closest - PROGRESS_M
-        closest = np.where(better, dist, closest)
-        last_progress = np.where(better, air.time, last_progress)
-        if give_up_after is not None and air.active.any():
-            stuck = air.time - last_progress > give_up_after
-            late = dist - world.goal_tolerance > speeds * (limit - air.time)
-            gave_up = bool((stuck | late)[air.active].all())
-        times[step] = air.time
-        positions[step] = now
-        velocities[step] = air.velocities
-        active_log[step] = air.active
+        s1 = slot(step)
+        now = slot_pos[s1]
+        np.copyto(now, air.positions)
+        n_events, gave_up = after_step(now, before, flying, air.time, book, flags, meter_f, meter_i)
+        if n_events:  # rare: Python per UAV only here
+            for i in np.flatnonzero(events):
+                if events[i] & EXITED:
+                    exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
+                if events[i] & ARRIVED:
+                    arrival[i] = air.time
+                    air.park(int(i))
+        np.copyto(slot_vel[s1], air.velocities)
+        np.copyto(slot_act[s1], air.active)
+        if k == 1:
+            times[step] = air.time
+        elif step % k == 0 or gave_up or step >= max_steps or not air.n_active:
+            times[n_recorded], recorded[n_recorded] = air.time, step
+            positions[n_recorded], velocities[n_recorded], active_log[n_recorded] = now, slot_vel[s1], slot_act[s1]
+            n_recorded += 1
         if gave_up:
             break
 
-    flew = np.vstack([active_log[:1], active_log[:step]])  # who flew into each sample
-    sep = separation_history(positions[:step + 1], radii, flew, world)
-    min_sep = sep.min(axis=0)
-    violations = threshold_entries(sep, flew, threshold)
+    if k == 1:
+        n_recorded = step + 1
+        recorded = np.arange(n_recorded, dtype=np.int64)
+    min_sep = meter.min_separation.copy()
     return Flight(world=world, controller=getattr(controller, "name", type(controller).__name__),
-                  times=times[:step + 1], positions=positions[:step + 1],
-                  velocities=velocities[:step + 1], active=active_log[:step + 1],
+                  times=times[:n_recorded], positions=positions[:n_recorded],
+                  velocities=velocities[:n_recorded], active=active_log[:n_recorded],
                   arrival_time=arrival, path_length=path,
-                  separation_log=sep.min(axis=1),
+                  separation_log=meter.log[:meter.steps].copy(),
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
-                  wall_seconds=_time.perf_counter() - wall, seed=seed, clock=clock,
-                  threshold=float(threshold), threshold_violations=violations, gave_up=gave_up)
+                  wall_seconds=_time.perf_counter() - wall, seed=seed,
+                  clock={"observe": t_observe, "controller": t_controller, "physics": t_physics},
+                  threshold=float(threshold), threshold_violations=meter.entries.astype(int), gave_up=gave_up,
+                  record_every=k, recorded_steps=recorded[:n_recorded])

@@ -44,7 +44,7 @@ def test_generated_worlds_follow_the_protocol():
 def test_bad_generator_arguments(tmp_path):
     proc = run_cli("generate", "--uavs", "0", "--seed", "1", "-o", tmp_path / "x.toml")
     assert proc.returncode == 2 and "--uavs" in proc.stderr and not (tmp_path / "x.toml").exists()
-    proc = run_cli("generate", "--uavs", "400", "--seed", "1", "-o", tmp_path / "x.toml")
+    proc = run_cli("generate", "--uavs", "14", "--seed", "1", "--obstacles", "200", "-o", tmp_path / "x.toml")
     assert proc.returncode == 2 and "cannot place" in proc.stderr and not (tmp_path / "x.toml").exists()
 
 
@@ -70,3 +70,35 @@ def test_committed_random_worlds_are_the_generators_output(tmp_path):
         subprocess.run([sys.executable, "-m", "fepf_pymunk", *command.group(1).split(), "-o", str(out)], check=True,
                        cwd=ROOT, capture_output=True)
         assert out.read_text() == path.read_text(), path
+
+
+def test_paper_density_grows_the_region_with_sqrt_n():
+    assert GeneratorSettings.paper_density(14) == GeneratorSettings() == GeneratorSettings.paper_density(4)
+    s = GeneratorSettings.paper_density(56)  # four times the UAVs: twice the side
+    assert s.size == 600.0 and s.band == 40.0 and s.max_time == 300.0 and s.min_spacing == 12.0
+    from fepf_pymunk.generator import paper_obstacles
+    assert paper_obstacles(4) == paper_obstacles(14) == 6 and paper_obstacles(1000) == 429
+
+
+def test_thousand_uavs_at_the_papers_density_is_valid_and_deterministic(tmp_path):
+    """The command line's 1,000-UAV world: loads, keeps the protocol's spacings, and the
+    same seed gives the same bytes (the fast neighbour checks decide exactly as the
+    all-pairs ones did: the 14-UAV files above are unchanged)."""
+    from fepf_pymunk.world import load_world
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    for path in (a, b):
+        proc = run_cli("generate", "--uavs", "1000", "--seed", "3", "-o", path)
+        assert proc.returncode == 0, proc.stderr
+    assert a.read_bytes() == b.read_bytes()
+    world = load_world(a)
+    s = GeneratorSettings.paper_density(1000)
+    assert len(world.uavs) == 1000 and len(world.obstacles) == 429
+    assert world.size == (s.size, s.size) and math.isclose(s.size, 300 * math.sqrt(1000 / 14), abs_tol=1e-3)
+    ends = np.array([u.start for u in world.uavs] + [u.goal for u in world.uavs])
+    from scipy.spatial import cKDTree
+    assert cKDTree(ends).query(ends, k=2)[0][:, 1].min() >= s.min_spacing - 1e-9  # starts and goals 12 m apart
+    obstacles = world.obstacle_set  # no GNRON: exact hull distances where the enclosing circles are near
+    lower = np.hypot(*(ends[:, None] - obstacles.bound_center[None]).transpose(2, 0, 1)) - obstacles.bound_radius
+    e, k = np.nonzero(lower < s.goal_clearance)
+    dist, _ = obstacles.surface_pairs(ends[e], k, hull=True)
+    assert len(e) == 0 or dist.min() >= s.goal_clearance - 1e-6

@@ -132,7 +132,7 @@ def test_nobody_flying_and_no_obstacles(libm_reference, write_world):
     controller = make_controller("fepf1", world)
     obs = random_observation(world, np.random.default_rng(1))
     assert np.array_equal(controller(obs), controller.reference(obs))
-    idle = Observation(**{**obs.__dict__, "active": np.zeros(1, dtype=bool)})
+    idle = obs._replace(**{"active": np.zeros(1, dtype=bool)})
     assert np.isfinite(controller(idle)).all()
 
 
@@ -179,7 +179,7 @@ def test_uav_at_rest_on_its_goal_and_uavs_on_top_of_each_other(libm_reference):
         pos, vel, goals = obs.positions.copy(), obs.velocities.copy(), obs.goals.copy()
         goals[0], vel[0] = pos[0], 0.0       # at rest on its goal: heading (0, 0)
         pos[1] = pos[2]                      # two UAVs at one spot: direction (0, 0)
-        obs = Observation(**{**obs.__dict__, "positions": pos, "velocities": vel, "goals": goals,
+        obs = obs._replace(**{"positions": pos, "velocities": vel, "goals": goals,
                              "active": np.ones(len(pos), dtype=bool)})
         assert np.array_equal(controller(obs), controller.reference(obs))
 
@@ -211,7 +211,7 @@ def test_non_finite_positions_do_not_crash_the_compiled_step():
     for bad in (np.nan, np.inf, -np.inf, 1e300):
         pos = obs.positions.copy()
         pos[0] = bad
-        forces = controller(Observation(**{**obs.__dict__, "positions": pos}))
+        forces = controller(obs._replace(**{"positions": pos}))
         assert forces.shape == pos.shape
 
 
@@ -234,14 +234,14 @@ def beside_the_blocking_pair(world, controller, rng):
     ring = np.stack([(e.semi_major + 3.0) * np.cos(angle), (e.semi_minor + 3.0) * np.sin(angle)], axis=1)
     c, s = np.cos(e.angle), np.sin(e.angle)
     positions = np.asarray(e.center) + ring @ np.array([[c, s], [-s, c]])
-    return Observation(**{**obs.__dict__, "positions": positions, "active": np.ones(n, dtype=bool)})
+    return obs._replace(**{"positions": positions, "active": np.ones(n, dtype=bool)})
 
 
 def first_uavs(obs, k):
     """The snapshot with only its first ``k`` UAVs."""
     cut = {name: getattr(obs, name)[:k] for name in ("positions", "velocities", "radii", "speeds", "masses",
                                                      "goals", "active")}
-    return Observation(**{**obs.__dict__, **cut})
+    return obs._replace(**{**cut})
 
 
 def check_call_sequence(controller, snapshots):
@@ -280,7 +280,7 @@ def test_scratch_carries_nothing_on_the_grid_path(libm_reference):
     controller = make_controller("fepf1", world)
     rng = np.random.default_rng(8)
     crowd = [crowd_observation(world, rng, 40) for _ in range(2)]
-    crowd = [Observation(**{**obs.__dict__, "positions": obs.positions * 0.2}) for obs in crowd]  # dense: many pairs
+    crowd = [obs._replace(**{"positions": obs.positions * 0.2}) for obs in crowd]  # dense: many pairs
     snapshots = [crowd[0], first_uavs(crowd[1], DENSE_UAVS + 6), crowd[1], first_uavs(crowd[0], 10)]
     assert sum(len(controller.interactions(obs)) for obs in snapshots) > 200
     check_call_sequence(controller, snapshots + snapshots[::-1])

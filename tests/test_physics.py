@@ -160,3 +160,141 @@ def test_a_parked_uavs_force_row_reaches_nobody():
     quiet, loud = fly(world, leaky(0.0)), fly(world, leaky(1000.0))
     assert np.isfinite(quiet.arrival_time).sum() >= 2  # UAVs did park while others flew
     assert np.array_equal(quiet.positions, loud.positions)
+
+
+class _OnEngine:
+    """A controller flown on an airspace built with the given options (the loop asks a
+    controller for its engine when it has one)."""
+
+    def __init__(self, controller, **options):
+        self.controller, self.options, self.name = controller, options, controller.name
+        self.threshold = getattr(controller, "threshold", None)
+        self.air = None
+
+    def make_engine(self, world):
+        self.air = AirSpace(world, **self.options)
+        return self.air
+
+    def __call__(self, obs):
+        return self.controller(obs)
+
+
+def _crowded_worlds(write_world):
+    """Contacts of every kind: head-on UAVs, a fast UAV ramming a slow one from behind (the
+    impulse pushes the slow one past its own limit), a UAV into a concave U's corner."""
+    ram = one_uav((100.0, 150.0), (250.0, 150.0), radius=0.5, speed=9.0).replace("solo", "fast") + \
+        one_uav((103.0, 150.0), (104.0, 150.0), radius=0.5, speed=2.0).replace("solo", "slow")
+    head_on = one_uav((40.0, 150.0), (260.0, 150.0)).replace("solo", "east") + \
+        one_uav((260.0, 150.3), (40.0, 150.3), radius=0.5, speed=7.0).replace("solo", "west")
+    u_shape = """
+    [[obstacle]]
+    name = "u"
+    polygon = [[140,120],[170,120],[170,180],[160,180],[160,130],[150,130],[150,180],[140,180]]
+    """
+    into_u = one_uav((155.0, 200.0), (155.0, 100.0), radius=0.5) + one_uav((120.0, 150.0), (190.0, 150.0)).replace(
+        "solo", "across")
+    return [load_world(write_world(world_text(t), name=f"w{k}.toml")) if isinstance(t, str) else None
+            for k, t in enumerate((ram, head_on))] + [load_world(write_world(world_text(into_u, u_shape), "u.toml"))]
+
+
+def test_every_body_is_within_its_limit_after_every_substep(write_world):
+    """The speed limit, proved on flights with contacts and on forces the autopilot would
+    never give (pushes far beyond the limit): after every physics substep, every body's
+    speed is at most its limit, beyond rounding."""
+    worlds = _crowded_worlds(write_world) + [load_world("worlds/training.toml")]
+    controllers = [lambda w: make_controller("direct", w), lambda w: _Push(np.array([[80.0, -30.0]])),
+                   lambda w: make_controller("fepf", w)]
+    checked = 0
+    clamped = 0
+    for world in worlds:
+        limit = np.array([u.speed for u in world.uavs]) * (1 + 4e-16)
+        for build in controllers:
+            worst = []
+
+            def probe(air, s):
+                v = air._read()[:len(air.bodies), air._vel_col:air._vel_col + 2]
+                worst.append(float((np.hypot(v[:, 0], v[:, 1]) / limit).max()))
+            pilot = _OnEngine(build(world), on_substep=probe)
+            fly(world, pilot, max_time=40.0)
+            assert max(worst) <= 1.0, (world.name, pilot.name, max(worst))
+            checked += len(worst)
+            clamped += pilot.air.clamped_substeps
+    assert checked > 30_000 and clamped > 100  # the clamp did act (contacts, pushes)
+
+
+def test_batch_cap_flies_the_callback_cap_bit_for_bit_until_a_contact(write_world):
+    """No Python per body per substep, and the same trajectories: until the first contact
+    (where the two apply the cap before and after pymunk's impulses), the batch cap
+    (replayed, clamped only where the cap would bind) equals the per-body velocity
+    function, also when the cap binds at every substep (a push)."""
+    worlds = [load_world(p) for p in ("worlds/training.toml", "worlds/head-on.toml", "worlds/shapes.toml")]
+    push = load_world(write_world(world_text(one_uav((20.0, 150.0), (280.0, 150.0)))))
+    flights = [(w, c) for w in worlds for c in ("epf", "fepf1", "fepf2")] + [(push, "push")]
+    binding = clean = 0
+    for world, name in flights:
+        out = []
+        for cap in ("batch", "callback"):
+            controller = _Push(np.array([[30.0, 4.0]])) if name == "push" else make_controller(name, world)
+            pilot = _OnEngine(controller, speed_cap=cap)
+            out.append((fly(world, pilot), pilot.air))
+        (a, air), (b, _) = out
+        until = len(a.times) if not a.contacts else int(a.contacts[0].time / world.dt) + 1
+        clean += not a.contacts
+        assert a.contacts[:1] == b.contacts[:1], (world.name, name)
+        assert a.positions[:until].tobytes() == b.positions[:until].tobytes(), (world.name, name)
+        assert a.velocities[:until].tobytes() == b.velocities[:until].tobytes(), (world.name, name)
+        binding += air.clamped_substeps
+    assert clean >= 7 and binding > 100  # the push rides its limit: the clamp reproduced the cap each time
+
+
+def test_replayed_velocities_are_pymunks_bit_for_bit():
+    """first_capped_substep replays Chipmunk's velocity update exactly: on a free flight
+    the replay of every control period predicts every substep's velocity to the last bit."""
+    from fepf_pymunk.physics import UAV_MASS_KG
+    world = load_world("worlds/training.toml")
+    seen = []
+
+    def probe(air, s):
+        seen.append(air._read()[:len(air.bodies), air._vel_col:air._vel_col + 2].copy())
+    pilot = _OnEngine(make_controller("fepf", world), on_substep=probe)
+    flight = fly(world, pilot, max_time=30.0)
+    air = pilot.air
+    h = world.dt / air.substeps
+    forces = []
+    controller = make_controller("fepf", world)
+    from fepf_pymunk.controllers.base import Observation
+    n = len(world.uavs)
+    for t in range(flight.steps):
+        obs = Observation(flight.times[t], world.dt, flight.positions[t], flight.velocities[t],
+                          np.array([u.radius for u in world.uavs]), air.speeds, np.ones(n),
+                          np.array([u.goal for u in world.uavs], float), flight.active[t], world.obstacle_set,
+                          world.size)
+        f = controller(obs) * flight.active[t][:, None]
+        v = flight.velocities[t].copy()
+        for s in range(air.substeps):
+            v = v + (f * (1.0 / UAV_MASS_KG)) * h
+            got = seen[t * air.substeps + s]
+            fly_rows = flight.active[t]
+            assert got[fly_rows].tobytes() == v[fly_rows].tobytes(), (t, s)
+        forces.append(f)
+    assert flight.steps == 600
+
+
+def test_raw_batch_calls_equal_pymunks_public_calls(write_world):
+    """The airspace calls pymunk's compiled batch iterators and step directly; the public
+    wrappers give the same flight bit for bit (contacts included)."""
+    for world in _crowded_worlds(write_world)[1:] + [load_world("worlds/training.toml")]:
+        out = []
+        for raw in (True, False):
+            pilot = _OnEngine(make_controller("direct", world))
+            make = pilot.make_engine
+
+            def engine(w, make=make, raw=raw):
+                air = make(w)
+                air._calls.raw = raw and air._calls.raw
+                assert air._calls.raw == raw
+                return air
+            pilot.make_engine = engine
+            out.append(fly(world, pilot, max_time=40.0))
+        assert out[0].positions.tobytes() == out[1].positions.tobytes()
+        assert out[0].contacts == out[1].contacts

@@ -6,8 +6,7 @@ units are newtons on bodies of ``mass`` kilograms (``UAV_MASS_KG`` by default).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -18,9 +17,13 @@ RESPONSE_TIME_S = 0.2   # [s] time constant of the velocity-tracking autopilot
 MAX_ACCEL = 20.0        # [m/s^2] thrust limit of the autopilot (about 2 g)
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What every UAV knows at one control step (the paper assumes cooperative UAVs)."""
+class Observation(NamedTuple):
+    """What every UAV knows at one control step (the paper assumes cooperative UAVs).
+
+    Immutable; a named tuple rather than a frozen dataclass because the loop makes one
+    every control step and a frozen dataclass's constructor costs several microseconds
+    (``_replace`` makes a changed copy). The arrays are the loop's: a controller reads
+    them and must not write to them."""
 
     time: float              # [s]
     dt: float                # control period [s]
