@@ -148,7 +148,8 @@ class OrcaSpace:
         return self.corners[node]
 
     # --- the airspace interface ---------------------------------------------------------
-    def step(self, preferred: np.ndarray, dt: float) -> None:
+    def step(self, preferred: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
+        """One ORCA step (``free`` is the pymunk airspace's hint; ORCA moves every agent)."""
         t_in = time.perf_counter()
         for i in np.flatnonzero(self.active):
             self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))

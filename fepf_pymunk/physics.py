@@ -5,15 +5,22 @@ Mass and force: every UAV has mass ``UAV_MASS_KG`` and infinite moment (it does 
 spin); controllers' forces are in newtons, so with 1 kg a force is also the
 acceleration in m/s^2.
 
-The speed limit without a Python call per body per substep (docs/simulation.md): a
-force held for one control period moves a free body's velocity along a straight line,
-v_s = v_0 + s h F / m, the arithmetic Chipmunk does. ``first_capped_substep`` replays it
-for every body at once (compiled) and finds the first substep whose velocity would be
-over its limit; nothing is done for substeps before it. From that substep on, and in
+Who pymunk steps (docs/simulation.md). A UAV whose gap to every other UAV and obstacle
+is at least ``contact_reach`` cannot touch anything during the next control period: no
+UAV moves more than its speed limit times dt in one. Such a *free* UAV is integrated by
+``free_substep``, compiled, with Chipmunk's own arithmetic (position, then velocity,
+then the cap), which is exactly what pymunk would compute for a body that touches
+nothing: bit for bit (tested). The others, the *members*, are in the pymunk space for
+that period: pymunk integrates them, detects and resolves their contacts and calls the
+contact callbacks. A UAV joins the space with its exact state when it comes within
+reach and leaves when it is free again. Without a free mask (``step(free=None)``) every
+flying UAV is a member: pymunk steps everyone, the reference the tests compare with.
+
+The speed limit without a Python call per body per substep: free bodies are capped in
+``free_substep``. For members, ``first_capped_substep`` replays the same velocity update
+and finds the first substep whose velocity would be over a limit; from there on, and in
 every substep while a contact is on (an impulse can push a body past its limit), the
-velocities are read, clamped and written back in one batch call each. For the autopilot
-(v_desired inside the speed disc, v inside it too) the line stays in the disc, so the
-clamp runs only at contacts and where rounding puts a velocity an ulp over.
+members' velocities are read, clamped and written back in one batch call each.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from fepf_pymunk.world import WorldSpec
 
 UAV_MASS_KG = 1.0             # [kg] a small commercial quadcopter
 MAX_SUBSTEP_TRAVEL_M = 0.1    # [m] a UAV moves at most this far per physics substep (no tunnelling)
+CONTACT_MARGIN_M = 0.1        # [m] added to contact_reach: room for pymunk's overlap correction and rounding
 UAV_TYPE, OBSTACLE_TYPE = 1, 2  # pymunk collision types
 SPEED_CAPS = ("batch", "callback")  # how the speed limit is applied (AirSpace's speed_cap)
 _STATE = batch.BodyFields.POSITION | batch.BodyFields.VELOCITY
@@ -49,6 +57,14 @@ class Contact:
     b_index: int  # UAV index, or -1 - obstacle index for an obstacle
 
 
+def contact_reach(world: WorldSpec) -> float:
+    """[m] the gap below which a UAV may touch something in the next control period: it
+    and whatever it meets each move at most max speed x dt, and a member in contact may be
+    pushed about as far again by impulses and pymunk's overlap correction; plus a margin."""
+    return 3.0 * max(u.speed for u in world.uavs) * world.dt + CONTACT_MARGIN_M
+
+
+# ---------------------------------------------------------------- Chipmunk's arithmetic
 @njit(cache=True, _nrt=False)
 def _over(x, y, limit, two):
     """The cap's test, sqrt(x**2 + y**2) > limit, as Python computes it: ``x**2`` is libm's
@@ -65,6 +81,36 @@ def _over(x, y, limit, two):
 
 
 @njit(cache=True, _nrt=False)
+def _capped(x, y, limit, two):
+    """(x, y) scaled back onto the limit if over it, the cap's arithmetic: v * (speed / |v|)."""
+    if _over(x, y, limit, two):
+        k = limit / math.sqrt(math.pow(x, two) + math.pow(y, two))
+        return x * k, y * k, True
+    return x, y, False
+
+
+@njit(cache=True, _nrt=False)
+def free_substep(pos, vel, forces, free, speeds, h, inv_mass, damping, two):
+    """One physics substep of every free body, as Chipmunk steps a body that touches
+    nothing: cpBodyUpdatePosition (p += (v + v_bias) h, v_bias = 0), then
+    cpBodyUpdateVelocity (v = v damping + (gravity + F m^-1) h, gravity = 0), then the
+    cap. Returns how many velocities were capped."""
+    capped = 0
+    for i in range(pos.shape[0]):
+        if not free[i]:
+            continue
+        vx, vy = vel[i, 0], vel[i, 1]
+        pos[i, 0] = pos[i, 0] + (vx + 0.0) * h
+        pos[i, 1] = pos[i, 1] + (vy + 0.0) * h
+        vx = vx * damping + (0.0 + forces[i, 0] * inv_mass) * h
+        vy = vy * damping + (0.0 + forces[i, 1] * inv_mass) * h
+        vx, vy, hit = _capped(vx, vy, speeds[i], two)
+        vel[i, 0], vel[i, 1] = vx, vy
+        capped += hit
+    return capped
+
+
+@njit(cache=True, _nrt=False)
 def first_capped_substep(velocities, forces, inv_mass, h, substeps, speeds, two):
     """The first substep (0-based) after whose velocity update some body would be over its
     speed limit, or ``substeps`` if none: Chipmunk's update v += (F m^-1) h replayed with
@@ -72,7 +118,7 @@ def first_capped_substep(velocities, forces, inv_mass, h, substeps, speeds, two)
     first = substeps
     for i in range(velocities.shape[0]):
         vx, vy = velocities[i, 0], velocities[i, 1]
-        ax, ay = (forces[i, 0] * inv_mass) * h, (forces[i, 1] * inv_mass) * h
+        ax, ay = (0.0 + forces[i, 0] * inv_mass) * h, (0.0 + forces[i, 1] * inv_mass) * h
         limit = speeds[i]
         for s in range(min(first, substeps)):
             vx = vx + ax
@@ -85,17 +131,28 @@ def first_capped_substep(velocities, forces, inv_mass, h, substeps, speeds, two)
 
 @njit(cache=True, _nrt=False)
 def clamp_speeds(velocities, speeds, two) -> int:
-    """Scale every velocity over its limit back onto it, in place, with the cap's arithmetic
-    (v * (speed / sqrt(x**2 + y**2))); returns how many were scaled."""
+    """Scale every velocity over its limit back onto it, in place, with the cap's arithmetic;
+    returns how many were scaled."""
     changed = 0
     for i in range(velocities.shape[0]):
-        x, y = velocities[i, 0], velocities[i, 1]
-        if _over(x, y, speeds[i], two):
-            k = speeds[i] / math.sqrt(math.pow(x, two) + math.pow(y, two))
-            velocities[i, 0] = x * k
-            velocities[i, 1] = y * k
+        x, y, hit = _capped(velocities[i, 0], velocities[i, 1], speeds[i], two)
+        if hit:
+            velocities[i, 0], velocities[i, 1] = x, y
             changed += 1
     return changed
+
+
+@njit(cache=True, _nrt=False)
+def _count_changes(want, member, flying):
+    """How many UAVs join and leave the space: the cheap test of every control step."""
+    joins = leaves = 0
+    for i in range(want.shape[0]):
+        w = want[i] and flying[i]
+        if w and not member[i]:
+            joins += 1
+        elif member[i] and not w:
+            leaves += 1
+    return joins, leaves
 
 
 def _speed_limit(speed: float):
@@ -119,32 +176,33 @@ def _speed_limit(speed: float):
     return velocity_func
 
 
+# ---------------------------------------------------------------------- pymunk's side
 class _BatchCalls:
-    """pymunk's batch calls and its step, made once per control step or substep with the
-    call data built once per flight.
+    """pymunk's batch calls and its step, with the call data built once per flight.
 
-    ``pymunk.batch.set_space_bodies`` and ``Space.step`` are thin Python wrappers around
-    the compiled functions below (``cpSpaceEachBody`` with pymunk's own batch iterators,
-    ``cpSpaceStep``); each builds its call data again on every call, which costs more
-    than the call at 14 UAVs. Here the data is built once. What ``Space.step`` adds around
-    ``cpSpaceStep`` (a lock against adding or removing bodies in callbacks, which ours never
-    do, and the release of removed shapes, which the airspace keeps anyway) is not needed.
-    Falls back to the public calls if pymunk's internals are not what they were (tested to
-    give the same trajectories bit for bit)."""
+    ``pymunk.batch.set_space_bodies`` / ``get_space_bodies`` and ``Space.step`` are thin
+    Python wrappers around the compiled functions called here (``cpSpaceEachBody`` with
+    pymunk's own batch iterators, ``cpSpaceStep``); each builds its call data again on
+    every call, which costs more than the call itself for a few bodies. What
+    ``Space.step`` adds around ``cpSpaceStep`` (a lock against adding or removing bodies in
+    callbacks, which ours never do, and the release of removed shapes, which the airspace
+    keeps anyway) is not needed. Falls back to the public calls if pymunk's internals are
+    not what they were (tested to give the same flights bit for bit)."""
 
     def __init__(self, space: pymunk.Space, force_buffer: batch.Buffer, velocity_buffer: batch.Buffer,
                  read_buffer: batch.Buffer):
         self.space, self.force_buffer, self.velocity_buffer, self.read_buffer = \
             space, force_buffer, velocity_buffer, read_buffer
         self._view = None
+        self._view_key = None
         try:
             from pymunk._chipmunk import ffi
-            self._lib, self._cp_space = _cp, space._space
 
             def data(fields, buffer):
                 d = ffi.new("pmBatchedData *")
                 d.fields, d.floatArray, d.intArray = fields.value, buffer._float_arr, buffer._int_arr
                 return d
+            self._lib, self._cp_space = _cp, space._space
             self._set_iter = ffi.addressof(_cp, "pmSpaceBodySetIteratorFuncBatched")
             self._get_iter = ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
             self._force_data = data(batch.BodyFields.FORCE, force_buffer)
@@ -177,7 +235,8 @@ class _BatchCalls:
             self.space.step(h)
 
     def read(self, stride: int) -> np.ndarray:
-        """Positions and velocities of every body (rows), a view of pymunk's own buffer."""
+        """Positions and velocities of every body in the space (rows), a view of pymunk's
+        own buffer, valid until the next read."""
         if not self.raw:
             self.read_buffer.clear()
             batch.get_space_bodies(self.space, _STATE, self.read_buffer)
@@ -185,8 +244,9 @@ class _BatchCalls:
         arr = self._read_array
         arr.num = 0  # Buffer.clear: the iterator appends from here
         self._lib.cpSpaceEachBody(self._cp_space, self._get_iter, self._read_data)
-        if self._view is None or self._view_ptr != arr.arr:  # pymunk grew its array: view it again
-            self._view_ptr = arr.arr
+        key = (arr.arr, arr.num)
+        if self._view_key != key:  # another row count, or pymunk grew its array
+            self._view_key = key
             self._view = np.frombuffer(self.read_buffer.float_buf(), dtype=float).reshape(-1, stride)
         return self._view
 
@@ -196,8 +256,9 @@ class AirSpace:
 
     ``speed_cap``: ``"batch"`` (the default: the cap replayed and applied in batch calls,
     see the module docstring) or ``"callback"`` (the reference: a Python velocity function
-    per body, every substep). ``on_substep(air, s)``, if given, is called after every
-    physics substep, for tests that watch every substep.
+    per body, every substep; every flying UAV is then a member). ``on_substep(air, s)``,
+    if given, is called after every physics substep, for tests that watch every substep
+    (``substep_velocities`` gives every UAV's velocity there).
     """
 
     def __init__(self, world: WorldSpec, max_substep_travel: float = MAX_SUBSTEP_TRAVEL_M,
@@ -213,8 +274,11 @@ class AirSpace:
         self.substeps = max(1, math.ceil(float(self.speeds.max()) * world.dt / max_substep_travel))
         self.speed_cap = speed_cap
         self.on_substep = on_substep
+        self.reach = contact_reach(world)
         self.contacts: list[Contact] = []
-        self.clamped_substeps = 0   # substeps that needed the batch clamp (contacts, rounding)
+        self.clamped_substeps = 0   # member substeps that needed the batch clamp (contacts, rounding)
+        self.member_steps = 0       # control steps in which pymunk stepped at least one UAV
+        self.free_caps = 0          # free-body velocity updates the cap scaled back
         self._names = [u.name for u in world.uavs]
         self._control_steps = 0
         self._owner: dict[pymunk.Shape, int] = {}   # shape -> UAV index, or -1 - obstacle index
@@ -234,7 +298,6 @@ class AirSpace:
             shape.collision_type = UAV_TYPE
             shape.elasticity = 0.0
             shape.friction = 0.0
-            self.space.add(body, shape)
             self.bodies.append(body)
             self.shapes.append(shape)
             self._owner[shape] = i
@@ -247,27 +310,20 @@ class AirSpace:
                 self._owner[shape] = -1 - k
         self.space.on_collision(UAV_TYPE, UAV_TYPE, begin=self._begin, separate=self._separate)
         self.space.on_collision(UAV_TYPE, OBSTACLE_TYPE, begin=self._begin, separate=self._separate)
-        rows = self._check_body_order()
-        # batch buffers: forces and clamped velocities are written from arrays we own, one
-        # row per body of the space (the UAVs, then the static body: a zero row)
-        self._force_rows = np.zeros((rows, 2))
-        self._forces = self._force_rows[:n]
-        self._force_buffer = batch.Buffer()
-        self._force_buffer.set_float_buf(self._force_rows)
-        self._velocity_all = np.zeros((rows, 2))
-        self._velocity_rows = self._velocity_all[:n]
-        self._velocity_buffer = batch.Buffer()
-        self._velocity_buffer.set_float_buf(self._velocity_all)
-        self._read_buffer = batch.Buffer()
+        # the members, in the order pymunk lists its bodies (added ones last; a removed one's
+        # place taken by the last, as Chipmunk's arrays do), then the static body
+        self.members: list[int] = []
+        self._is_member = np.zeros(n, dtype=bool)
+        self._force_buffer, self._velocity_buffer, self._read_buffer = batch.Buffer(), batch.Buffer(), batch.Buffer()
         self._calls = _BatchCalls(self.space, self._force_buffer, self._velocity_buffer, self._read_buffer)
         layout = batch.get_body_layout(_STATE)
         self._stride = layout.float_stride
         self._pos_col = layout[batch.BodyFields.POSITION][0]
         self._vel_col = layout[batch.BodyFields.VELOCITY][0]
-        self._parked: list[int] = []
+        self._member_rows()
         self.positions = np.array([u.start for u in world.uavs], dtype=float)
         self.velocities = np.zeros((n, 2))
-        self.read_state()
+        self._none = np.zeros(n, dtype=bool)
 
     def _obstacle_shapes(self, o) -> list[pymunk.Shape]:
         static = self.space.static_body
@@ -277,18 +333,6 @@ class AirSpace:
         if o.kind == "points":  # a point cloud is its convex hull
             return [pymunk.Poly(static, [tuple(p) for p in outline])]
         return [pymunk.Poly(static, [tuple(p) for p in tri]) for tri in triangulate(outline)]
-
-    def _check_body_order(self) -> int:
-        """Batch calls list the UAVs in the order they were added (no body is ever removed:
-        parking removes only the shape), then the static body; so batch row i is UAV i.
-        Returns the number of rows."""
-        buf = batch.Buffer()
-        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).astype(np.uint64).tolist()
-        if ids[:len(self.bodies)] != [b.id for b in self.bodies] or \
-                any(i != self.space.static_body.id for i in ids[len(self.bodies):]):
-            raise RuntimeError("pymunk's batch order is not the order the UAVs were added in")
-        return len(ids)
 
     # --- contacts -------------------------------------------------------------
     def _key(self, arbiter: pymunk.Arbiter) -> tuple[int, int]:
@@ -314,62 +358,133 @@ class AirSpace:
         if count == 0:
             self._pairs_touching -= 1
 
+    # --- membership -------------------------------------------------------------
+    def _member_rows(self) -> None:
+        """Batch buffers sized for the members and the static body (a zero row)."""
+        rows = len(self.members) + 1
+        self._forces = np.zeros((rows, 2))
+        self._force_buffer.set_float_buf(self._forces)
+        self._member_velocities = np.zeros((rows, 2))
+        self._velocity_buffer.set_float_buf(self._member_velocities)
+        self._member_index = np.array(self.members, dtype=np.int64)
+
+    def _join(self, i: int) -> None:
+        body = self.bodies[i]
+        body.position = (float(self.positions[i, 0]), float(self.positions[i, 1]))
+        body.velocity = (float(self.velocities[i, 0]), float(self.velocities[i, 1]))
+        self.space.add(body, self.shapes[i])
+        self.members.append(i)
+        self._is_member[i] = True
+
+    def _leave(self, i: int) -> None:
+        self.space.remove(self.bodies[i], self.shapes[i])
+        k = self.members.index(i)
+        last = self.members.pop()
+        if last != i:
+            self.members[k] = last
+        self._is_member[i] = False
+
+    def _update_members(self, want: np.ndarray) -> None:
+        joins, leaves = _count_changes(want, self._is_member, self.active)
+        if not joins and not leaves:
+            return
+        want = want & self.active
+        for i in np.flatnonzero(self._is_member & ~want):
+            self._leave(int(i))
+        for i in np.flatnonzero(want & ~self._is_member):
+            self._join(int(i))
+        self._member_rows()
+
+    def check_member_order(self) -> None:
+        """Raise if pymunk's body order is not the mirrored member order (for tests)."""
+        buf = batch.Buffer()
+        batch.get_space_bodies(self.space, batch.BodyFields.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).astype(np.uint64).tolist()
+        if ids != [self.bodies[i].id for i in self.members] + [self.space.static_body.id]:
+            raise RuntimeError("pymunk's body order is not the mirrored member order")
+
     # --- state and forces -----------------------------------------------------
     def _read(self) -> np.ndarray:
         return self._calls.read(self._stride)
 
-    def read_state(self) -> None:
-        """Positions and velocities of every UAV in one batch call (parked ones stay put)."""
-        vals = self._read()
-        n = len(self.bodies)
-        self.positions[:] = vals[:n, self._pos_col:self._pos_col + 2]
-        self.velocities[:] = vals[:n, self._vel_col:self._vel_col + 2]
+    def _read_members(self) -> None:
+        if self.members:
+            vals = self._read()[:len(self.members)]
+            idx = self._member_index
+            self.positions[idx] = vals[:, self._pos_col:self._pos_col + 2]
+            self.velocities[idx] = vals[:, self._vel_col:self._vel_col + 2]
 
-    def _clamp(self) -> None:
-        """Every velocity over its limit back onto it: one batch read, one batch write."""
-        rows = self._velocity_rows
-        rows[:] = self._read()[:len(rows), self._vel_col:self._vel_col + 2]
-        if clamp_speeds(rows, self.speeds, 2.0):
+    def read_state(self) -> None:
+        """Refresh positions and velocities of the members from pymunk (the others are
+        kept here)."""
+        self._read_members()
+
+    def substep_velocities(self) -> np.ndarray:
+        """Every UAV's velocity now, mid-step too (for ``on_substep`` probes)."""
+        v = self.velocities.copy()
+        if self.members:
+            v[self._member_index] = self._read()[:len(self.members), self._vel_col:self._vel_col + 2]
+        return v
+
+    def _clamp_members(self) -> None:
+        """Every member velocity over its limit back onto it: one batch read, one write."""
+        rows = self._member_velocities[:len(self.members)]
+        rows[:] = self._read()[:len(self.members), self._vel_col:self._vel_col + 2]
+        if clamp_speeds(rows, self.speeds[self._member_index], 2.0):
             self._calls.set_velocities()
 
-    def step(self, forces: np.ndarray, dt: float) -> None:
-        """Hold the forces for one control period, in ``substeps`` physics steps."""
-        np.copyto(self._forces, forces)
-        if self._parked:
-            self._forces[self._parked] = 0.0  # the loop ignores parked rows; so does the physics
+    def step(self, forces: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
+        """Hold the forces for one control period, in ``substeps`` physics steps.
+
+        ``free``: UAVs that cannot touch anything in this period (``contact_reach``);
+        they are integrated here, the others by pymunk. None: pymunk steps every flying UAV."""
+        if free is None or self.speed_cap == "callback":
+            free = self._none
+        free = free & self.active
+        self._update_members(~free)
         h = dt / self.substeps
-        batch_cap = self.speed_cap == "batch"
-        first = first_capped_substep(self.velocities, self._forces, 1.0 / UAV_MASS_KG, h, self.substeps,
-                                     self.speeds, 2.0) if batch_cap else self.substeps
+        members = self.members
+        if members:
+            self.member_steps += 1
+            self._forces[:len(members)] = forces[self._member_index]
+            first = self.substeps if self.speed_cap == "callback" else first_capped_substep(
+                self.velocities[self._member_index], self._forces, 1.0 / UAV_MASS_KG, h, self.substeps,
+                self.speeds[self._member_index], 2.0)
+        n_free = self.n_active - len(members)  # the flying UAVs that are not members
         clamping = False
+        n_contacts = len(self.contacts)
         start = self._control_steps * dt
-        set_forces, physics_step = self._calls.set_forces, self._calls.step
         for s in range(self.substeps):
             self.time = start + s * h  # contacts that begin in this substep carry its start time
-            # pymunk clears forces after every step, so they are set again each substep
-            set_forces()
-            physics_step(h)
-            if batch_cap:
-                # once clamped, every later substep of the period is clamped too: the replay
-                # no longer knows the velocities a contact left behind
-                clamping = clamping or s >= first or self._pairs_touching > 0
-                if clamping:
-                    self.clamped_substeps += 1
-                    self._clamp()
+            if n_free:
+                self.free_caps += free_substep(self.positions, self.velocities, forces, free, self.speeds, h,
+                                               1.0 / UAV_MASS_KG, 1.0, 2.0)
+            if members:
+                # pymunk clears forces after every step, so they are set again each substep
+                self._calls.set_forces()
+                self._calls.step(h)
+                if self.speed_cap == "batch":
+                    # once clamped, every later substep of the period is clamped too: the replay
+                    # no longer knows the velocities a contact left behind
+                    clamping = clamping or s >= first or self._pairs_touching > 0
+                    if clamping:
+                        self.clamped_substeps += 1
+                        self._clamp_members()
             if self.on_substep is not None:
                 self.on_substep(self, s)
         self._control_steps += 1
         self.time = self._control_steps * dt
-        self.read_state()
+        self._read_members()
+        if len(self.contacts) > n_contacts + 1:  # contacts that began together: in index order, not
+            # in the order pymunk's broadphase happened to find them
+            self.contacts[n_contacts:] = sorted(self.contacts[n_contacts:], key=lambda c: (c.time, c.a_index, c.b_index))
 
     def park(self, i: int) -> None:
-        """Take an arrived UAV out of the airspace: its shape leaves the space, so it is no
-        longer an obstacle to anyone; its body stays, at rest, so the batch rows keep
-        their order (a removed body would reorder them)."""
+        """Take an arrived UAV out of the airspace: no longer an obstacle to anyone."""
         if self.active[i]:
+            if self._is_member[i]:
+                self._leave(i)
+                self._member_rows()
             self.active[i] = False
             self.n_active -= 1
             self.velocities[i] = 0.0
-            self.space.remove(self.shapes[i])
-            self.bodies[i].velocity = (0.0, 0.0)
-            self._parked.append(i)

@@ -34,6 +34,7 @@ DENSE_PAIRS = 256       # up to this many pairs, comparing everything is cheaper
 SEPARATION_CHUNK_ROWS = 50_000  # (step, UAV) rows measured against the obstacles at once (reference)
 GRID_MAX_CELLS = 1 << 18        # the meter's obstacle grid has at most this many cells
 GRID_MARGIN = 1e-6              # relative rounding guard of the grids (they only pre-select)
+UAV_CELLS_PER_UAV = 4           # the meter's UAV grid has about this many cells per flying UAV
 
 
 # ----------------------------------------------------------------- the numpy reference
@@ -146,6 +147,11 @@ def threshold_entries(sep: np.ndarray, active: np.ndarray, threshold: float) -> 
 
 
 # ------------------------------------------------------------------ the compiled meter
+# Pruning by squared distances keeps a margin: a candidate is skipped only when it is
+# surely no nearer than the best so far; the exact per-pair expression decides the rest.
+PRUNE = 1.0 + 1e-9
+
+
 @njit(cache=True, _nrt=False)
 def _obstacle_surface(px, py, k, kind, circles, outlines):
     """ObstacleSet.surface_pairs(hull=False) for one point and obstacle k: signed distance."""
@@ -158,8 +164,25 @@ def _obstacle_surface(px, py, k, kind, circles, outlines):
 
 @njit(cache=True, _nrt=False)
 def _lower(px, py, r, k, bound):
-    """A lower bound of UAV-to-obstacle-k gaps: from the enclosing circle (as the reference)."""
+    """A lower bound of the UAV-to-obstacle-k gap, from the enclosing circle (as the reference)."""
     return math.hypot(px - bound[k, 0], py - bound[k, 1]) - bound[k, 2] - r
+
+
+@njit(cache=True, _nrt=False)
+def _surely_not_nearer(dx, dy, reach):
+    """|(dx, dy)| is surely at least ``reach`` (> 0): decided from squares, with a margin."""
+    return reach > 0.0 and dx * dx + dy * dy > reach * reach * PRUNE
+
+
+@njit(cache=True, _nrt=False)
+def _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best):
+    """The smaller of ``best`` and the exact gap to obstacle k, computed only if its
+    enclosing circle can beat ``best`` (as the reference decides it: lower < best)."""
+    if best < np.inf and _surely_not_nearer(px - bound[k, 0], py - bound[k, 1], best + bound[k, 2] + r):
+        return best
+    if _lower(px, py, r, k, bound) < best:
+        return min(best, _obstacle_surface(px, py, k, kind, circles, outlines) - r)
+    return best
 
 
 @njit(cache=True, _nrt=False)
@@ -188,19 +211,15 @@ def _obstacle_gap_grid(px, py, r, kind, circles, outlines, bound, grid, start, i
     best = np.inf
     if not (fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny):  # outside the grid: everything
         for k in range(bound.shape[0]):
-            if _lower(px, py, r, k, bound) < best:
-                best = min(best, _obstacle_surface(px, py, k, kind, circles, outlines) - r)
+            best = _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best)
         return best
     cx, cy = int(fx), int(fy)
     ring_max = max(max(cx, nx - 1 - cx), max(cy, ny - 1 - cy))
     for ring in range(ring_max + 1):
         if ring > 0 and (ring - 1) * cell - r >= best:
             break  # an obstacle listed in no cell within ring - 1 is at least this far away
-        for gy in range(cy - ring, cy + ring + 1):
-            if gy < 0 or gy >= ny:
-                continue
+        for gy in range(max(cy - ring, 0), min(cy + ring, ny - 1) + 1):
             edge_row = gy == cy - ring or gy == cy + ring
-            step = 1 if edge_row else 2 * ring
             gx = cx - ring
             while gx <= cx + ring:
                 if 0 <= gx < nx:
@@ -209,132 +228,191 @@ def _obstacle_gap_grid(px, py, r, kind, circles, outlines, bound, grid, start, i
                         k = items[q]
                         if seen[k] != stamp:
                             seen[k] = stamp
-                            if _lower(px, py, r, k, bound) < best:
-                                best = min(best, _obstacle_surface(px, py, k, kind, circles, outlines) - r)
-                gx += step if step > 0 else 1
+                            best = _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best)
+                gx += 1 if (edge_row or ring == 0) else 2 * ring
     return best
 
 
 @njit(cache=True, _nrt=False)
-def _uav_gaps_dense(pos, radii, flying_idx, n_fly, gaps):
-    """_nearest_uav_gap's dense branch: row i's min over j of (|p_i - p_j| - r_i) - r_j."""
-    for a in range(n_fly):
-        i = flying_idx[a]
-        best = np.inf
-        for b in range(n_fly):
-            if b != a:
-                j = flying_idx[b]
-                g = math.hypot(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]) - radii[i] - radii[j]
-                best = min(best, g)
-        gaps[i] = best
+def _uav_gap_dense(pos, radii, flying_idx, n_fly, a):
+    """_nearest_uav_gap's dense branch for flying UAV a: min over b of (|p_a - p_b| - r_a) - r_b."""
+    i = flying_idx[a]
+    best = np.inf
+    for b in range(n_fly):
+        if b != a:
+            j = flying_idx[b]
+            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+            if best < np.inf and _surely_not_nearer(dx, dy, best + radii[i] + radii[j]):
+                continue
+            best = min(best, math.hypot(dx, dy) - radii[i] - radii[j])
+    return best
 
 
 @njit(cache=True, _nrt=False)
-def _uav_gaps_grid(pos, radii, flying_idx, n_fly, r_max, gaps, cell_of, start, items):
-    """Every flying UAV's nearest UAV gap through a grid rebuilt for this step (a counting
-    sort of the flying UAVs into about one cell per UAV), ring by ring outward."""
+def _build_uav_grid(pos, flying_idx, n_fly, cell_of, start, items, geometry):
+    """The flying UAVs into a uniform grid of about GRID_UAVS_PER_CELL^-1 cells per UAV over
+    their bounding box (a counting sort; each cell lists its UAVs in flying order).
+    ``geometry`` gets x0, y0, cell size, nx, ny."""
     xlo, ylo, xhi, yhi = np.inf, np.inf, -np.inf, -np.inf
     for a in range(n_fly):
         i = flying_idx[a]
         xlo, xhi = min(xlo, pos[i, 0]), max(xhi, pos[i, 0])
         ylo, yhi = min(ylo, pos[i, 1]), max(yhi, pos[i, 1])
     side = max(xhi - xlo, yhi - ylo)
-    cells_per_side = max(1, int(math.sqrt(n_fly)))
-    cell = max(side / cells_per_side, 1e-9) * (1.0 + GRID_MARGIN)
-    nx = min(cells_per_side, int((xhi - xlo) / cell) + 1)
-    ny = min(cells_per_side, int((yhi - ylo) / cell) + 1)
+    per_side = max(1, int(math.sqrt(UAV_CELLS_PER_UAV * n_fly)))
+    cell = max(side / per_side, 1e-9) * (1.0 + GRID_MARGIN)
+    if not cell < np.inf:  # absurd coordinates: one cell
+        cell, xlo, ylo = np.inf, 0.0, 0.0
+    nx = min(per_side, int((xhi - xlo) / cell) + 1) if cell < np.inf else 1
+    ny = min(per_side, int((yhi - ylo) / cell) + 1) if cell < np.inf else 1
     for c in range(nx * ny + 1):
         start[c] = 0
     for a in range(n_fly):
         i = flying_idx[a]
-        gx = min(int((pos[i, 0] - xlo) / cell), nx - 1)
-        gy = min(int((pos[i, 1] - ylo) / cell), ny - 1)
+        gx = min(int((pos[i, 0] - xlo) / cell), nx - 1) if cell < np.inf else 0
+        gy = min(int((pos[i, 1] - ylo) / cell), ny - 1) if cell < np.inf else 0
         cell_of[a] = gy * nx + gx
         start[cell_of[a] + 1] += 1
     for c in range(nx * ny):
         start[c + 1] += start[c]
-    for a in range(n_fly):  # in flying order within each cell
+    for a in range(n_fly):
         c = cell_of[a]
         items[start[c]] = a
         start[c] += 1
     for c in range(nx * ny, 0, -1):
         start[c] = start[c - 1]
     start[0] = 0
-    for a in range(n_fly):
-        i = flying_idx[a]
-        c = cell_of[a]
-        cx, cy = c % nx, c // nx
-        best = np.inf
-        ring_max = max(max(cx, nx - 1 - cx), max(cy, ny - 1 - cy))
-        for ring in range(ring_max + 1):
-            if ring > 0 and (ring - 1) * cell - radii[i] - r_max >= best:
-                break  # a UAV in no cell within ring - 1 is at least this far away
-            for gy in range(max(cy - ring, 0), min(cy + ring, ny - 1) + 1):
-                edge_row = gy == cy - ring or gy == cy + ring
-                gx = cx - ring
-                while gx <= cx + ring:
-                    if 0 <= gx < nx:
-                        cc = gy * nx + gx
-                        for q in range(start[cc], start[cc + 1]):
-                            b = items[q]
-                            if b != a:
-                                j = flying_idx[b]
-                                g = math.hypot(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]) - radii[i] - radii[j]
-                                best = min(best, g)
-                    gx += 1 if (edge_row or ring == 0) else 2 * ring
-        gaps[i] = best
+    geometry[0], geometry[1], geometry[2], geometry[3], geometry[4] = xlo, ylo, cell, nx, ny
 
 
 @njit(cache=True, _nrt=False)
-def _measure(pos, flew, radii, r_max, kind, circles, outlines, bound, grid, start, items,
-             seen, gaps, flying_idx, cell_of, ustart, uitems, dense_pairs):
-    """One step's gaps (N,): never negative, +inf for a UAV not flying. Returns how many flew."""
+def _uav_gap_grid(pos, radii, flying_idx, a, r_max, cell_of, start, items, geometry):
+    """Flying UAV a's nearest UAV gap through the step's grid, ring by ring outward."""
+    i = flying_idx[a]
+    cell, nx, ny = geometry[2], int(geometry[3]), int(geometry[4])
+    c = cell_of[a]
+    cx, cy = c % nx, c // nx
+    best = np.inf
+    ring_max = max(max(cx, nx - 1 - cx), max(cy, ny - 1 - cy))
+    for ring in range(ring_max + 1):
+        if ring > 0 and (ring - 1) * cell - radii[i] - r_max >= best:
+            break  # a UAV in no cell within ring - 1 is at least this far away
+        for gy in range(max(cy - ring, 0), min(cy + ring, ny - 1) + 1):
+            edge_row = gy == cy - ring or gy == cy + ring
+            gx = cx - ring
+            while gx <= cx + ring:
+                if 0 <= gx < nx:
+                    cc = gy * nx + gx
+                    for q in range(start[cc], start[cc + 1]):
+                        b = items[q]
+                        if b != a:
+                            j = flying_idx[b]
+                            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+                            if best < np.inf and _surely_not_nearer(dx, dy, best + radii[i] + radii[j]):
+                                continue
+                            best = min(best, math.hypot(dx, dy) - radii[i] - radii[j])
+                gx += 1 if (edge_row or ring == 0) else 2 * ring
+    return best
+
+
+@njit(cache=True, _nrt=False)
+def _exact_gap(pos, a, n_fly, radii, r_max, kind, circles, outlines, bound, grid, start, items, seen, stamp,
+               flying_idx, cell_of, ustart, uitems, ugeom, dense_uavs, dense_obstacles):
+    """Flying UAV a's gap to the nearest flying UAV or obstacle (may be negative: overlap)."""
+    i = flying_idx[a]
+    if n_fly < 2:
+        best = np.inf
+    elif dense_uavs:
+        best = _uav_gap_dense(pos, radii, flying_idx, n_fly, a)
+    else:
+        best = _uav_gap_grid(pos, radii, flying_idx, a, r_max, cell_of, ustart, uitems, ugeom)
+    if bound.shape[0] > 0:
+        if dense_obstacles:
+            g = _obstacle_gap_dense(pos[i, 0], pos[i, 1], radii[i], kind, circles, outlines, bound)
+        else:
+            g = _obstacle_gap_grid(pos[i, 0], pos[i, 1], radii[i], kind, circles, outlines, bound,
+                                   grid, start, items, seen, stamp)
+        best = min(best, g)
+    return best
+
+
+@njit(cache=True, _nrt=False)
+def _measure(pos, flew, first, lazy, radii, r_max, threshold, reach, free, kind, circles, outlines, bound, grid,
+             start, items, seen, gaps, flying_idx, cell_of, ustart, uitems, ugeom, prev, cached, cached_drift, drift,
+             lower, min_sep, entries, below_state, dense_pairs):
+    """One state into the running metrics; returns the state's smallest gap (+inf: nobody flew).
+    ``free[i]`` tells whether flying UAV i's gap is at least ``reach`` (the physics'
+    contact reach: it cannot touch anything in the next control period).
+
+    A UAV's exact gap is computed only when it could matter: gaps are 1-Lipschitz in every
+    position, so a UAV's gap now is at least its last exact gap minus twice the largest
+    distance any UAV moved since (``drift`` accumulates the largest move of each state).
+    While that bound is at least both the threshold and the UAV's smallest gap so far,
+    the UAV cannot enter the threshold or lower its minimum, and the state's smallest gap
+    is taken over the UAVs whose bound does not exceed it. ``gaps`` holds the exact gaps
+    computed this state (NaN where none was needed). With ``lazy`` off every gap is exact."""
     n = pos.shape[0]
+    move = 0.0
+    for i in range(n):
+        if not first:
+            dx, dy = pos[i, 0] - prev[i, 0], pos[i, 1] - prev[i, 1]
+            move = max(move, dx * dx + dy * dy)
+        prev[i, 0], prev[i, 1] = pos[i, 0], pos[i, 1]
+    drift[0] += math.sqrt(move) * PRUNE
+    now = drift[0]
     n_fly = 0
     for i in range(n):
-        gaps[i] = np.inf
+        gaps[i] = np.nan
         if flew[i]:
             flying_idx[n_fly] = i
             n_fly += 1
-    if n_fly > 1:
-        if n_fly * n_fly <= dense_pairs:
-            _uav_gaps_dense(pos, radii, flying_idx, n_fly, gaps)
-        else:
-            _uav_gaps_grid(pos, radii, flying_idx, n_fly, r_max, gaps, cell_of, ustart, uitems)
-    m = bound.shape[0]
-    if m > 0:
-        dense = n_fly * m <= dense_pairs
+    dense_uavs = n_fly * n_fly <= dense_pairs
+    dense_obstacles = n_fly * bound.shape[0] <= dense_pairs
+    grid_built = False
+    stamp0 = seen[bound.shape[0]] * n + 1
+    smallest = np.inf
+    pending = 0
+    for pass_ in range(2):  # 1: the UAVs whose bound is below what matters; 2: below the smallest
         for a in range(n_fly):
             i = flying_idx[a]
-            if dense:
-                g = _obstacle_gap_dense(pos[i, 0], pos[i, 1], radii[i], kind, circles, outlines, bound)
-            else:
-                g = _obstacle_gap_grid(pos[i, 0], pos[i, 1], radii[i], kind, circles, outlines, bound,
-                                       grid, start, items, seen, i + 1 + seen[m] * n)
-            gaps[i] = min(gaps[i], g)
-        seen[m] += 1  # the stamp base: no obstacle carries a stamp of this step yet
+            if pass_ == 0:
+                if lazy and not first:
+                    low = cached[i] - 2.0 * (now - cached_drift[i])
+                    low -= 1e-9 * (1.0 + abs(low))
+                    lower[i] = low
+                    if low >= max(max(min_sep[i], threshold), reach):
+                        free[i] = True
+                        pending += 1
+                        continue
+            elif not gaps[i] != gaps[i] or not lower[i] < smallest:
+                continue  # computed already, or surely no smaller than the smallest
+            if not grid_built and not dense_uavs and n_fly > 1:
+                _build_uav_grid(pos, flying_idx, n_fly, cell_of, ustart, uitems, ugeom)
+                grid_built = True
+            g = _exact_gap(pos, a, n_fly, radii, r_max, kind, circles, outlines, bound, grid, start, items, seen,
+                           stamp0 + i, flying_idx, cell_of, ustart, uitems, ugeom, dense_uavs, dense_obstacles)
+            gaps[i] = g
+            free[i] = g >= reach
+            cached[i] = g
+            cached_drift[i] = now
+            smallest = min(smallest, max(g, 0.0))
+        if pending == 0:
+            break
+    seen[bound.shape[0]] += 1  # the stamp base: no obstacle carries a stamp of the next state yet
     for a in range(n_fly):
         i = flying_idx[a]
-        gaps[i] = max(gaps[i], 0.0)
-    return n_fly
-
-
-@njit(cache=True, _nrt=False)
-def _accumulate(gaps, flew, threshold, first, min_sep, entries, below_state):
-    """Fold one step's gaps into the running metrics; returns the step's smallest gap."""
-    smallest = np.inf
-    for i in range(gaps.shape[0]):
         g = gaps[i]
-        smallest = min(smallest, g)
+        if g != g:  # not computed: surely at least the threshold and the minimum so far
+            below_state[i] = 0
+            continue
+        g = max(g, 0.0)
         min_sep[i] = min(min_sep[i], g)
         below = g < threshold
         if first:
             entries[i] += below
-            below_state[i] = below
-        elif flew[i]:
-            if below and not below_state[i]:
-                entries[i] += 1
-            below_state[i] = below
+        elif below and not below_state[i]:
+            entries[i] += 1
+        below_state[i] = below
     return smallest
 
 
@@ -377,16 +455,18 @@ def _obstacle_grid(world: WorldSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray
 # The meter's arrays packed into one float and one int array, so that the per-step call
 # takes four arguments (numba's dispatch costs about 0.2 us per argument). The int array
 # starts with a header: where each packed array begins (floats, then ints; the next one's
-# start is its end), then the dimensions and the step counter.
-F_RADII, F_CIRCLES, F_OUTLINES, F_BOUND, F_GRID, F_GAPS, F_MIN, F_LOG, F_SCALARS, F_END = range(10)
+# start is its end), then the dimensions, flags and the state counter.
+(F_RADII, F_CIRCLES, F_OUTLINES, F_BOUND, F_GRID, F_GAPS, F_MIN, F_LOG, F_SCALARS, F_UGEOM, F_PREV, F_CACHED,
+ F_CACHED_DRIFT, F_DRIFT, F_LOWER, F_END) = range(16)
 I_KIND, I_START, I_ITEMS, I_SEEN, I_FLYING, I_CELL, I_USTART, I_UITEMS, I_ENTRIES, I_BELOW, I_END = range(11)
 H_FLOATS = 0                      # header: float offsets (F_END + 1 of them)
 H_INTS = H_FLOATS + F_END + 1     # int offsets (I_END + 1)
 H_N = H_INTS + I_END + 1          # UAVs
 H_EDGES = H_N + 1                 # edges of the padded outlines
 H_STEP = H_N + 2                  # states measured so far
-HEADER = H_N + 3
-S_R_MAX, S_THRESHOLD = range(2)   # the scalars
+H_LAZY = H_N + 3                  # 1: exact gaps only where they can matter (see _measure)
+HEADER = H_N + 4
+S_R_MAX, S_THRESHOLD, S_REACH = range(3)   # the scalars
 
 
 def _pack(parts: list[np.ndarray], dtype, base: int = 0) -> tuple[np.ndarray, list[int]]:
@@ -395,32 +475,33 @@ def _pack(parts: list[np.ndarray], dtype, base: int = 0) -> tuple[np.ndarray, li
 
 
 @njit(cache=True, _nrt=False)
-def meter_step(pos, flew, f, ints):
-    """Measure one state into the packed meter (``SeparationMeter``): the step's gaps, and
-    the running minimum per UAV, smallest gap of the step and threshold entries."""
+def meter_step(pos, flew, free, f, ints):
+    """Measure one state into the packed meter (``SeparationMeter``): the running minimum
+    per UAV, the state's smallest gap and the threshold entries; ``free`` (N,) bool gets
+    which flying UAVs are at least the contact reach from everything."""
     n, n_edges = ints[H_N], ints[H_EDGES]
     fo, io = ints[H_FLOATS:H_FLOATS + F_END + 1], ints[H_INTS:H_INTS + I_END + 1]
-    radii = f[fo[F_RADII]:fo[F_RADII + 1]]
     circles = f[fo[F_CIRCLES]:fo[F_CIRCLES + 1]].reshape(((fo[F_CIRCLES + 1] - fo[F_CIRCLES]) // 3, 3))
     n_out = (fo[F_OUTLINES + 1] - fo[F_OUTLINES]) // (4 * max(n_edges, 1))
     outlines = f[fo[F_OUTLINES]:fo[F_OUTLINES + 1]].reshape((2, n_out, max(n_edges, 1), 2))
     bound = f[fo[F_BOUND]:fo[F_BOUND + 1]].reshape(((fo[F_BOUND + 1] - fo[F_BOUND]) // 3, 3))
-    grid = f[fo[F_GRID]:fo[F_GRID + 1]]
-    gaps = f[fo[F_GAPS]:fo[F_GAPS + 1]]
-    min_sep = f[fo[F_MIN]:fo[F_MIN + 1]]
     log = f[fo[F_LOG]:fo[F_LOG + 1]]
     scalars = f[fo[F_SCALARS]:fo[F_SCALARS + 1]]
     m = bound.shape[0]
-    kind = ints[io[I_KIND]:io[I_KIND + 1]].reshape((m, 2))
     step = ints[H_STEP]
-    if step >= log.shape[0] or pos.shape[0] != n or flew.shape[0] != n or pos.shape[1] != 2:
+    if step >= log.shape[0] or pos.shape[0] != n or flew.shape[0] != n or pos.shape[1] != 2 or free.shape[0] != n:
         raise ValueError("meter_step: one row per UAV, and no more states than the meter was built for")
-    _measure(pos, flew, radii, scalars[S_R_MAX], kind, circles, outlines, bound, grid,
-             ints[io[I_START]:io[I_START + 1]], ints[io[I_ITEMS]:io[I_ITEMS + 1]], ints[io[I_SEEN]:io[I_SEEN + 1]],
-             gaps, ints[io[I_FLYING]:io[I_FLYING + 1]], ints[io[I_CELL]:io[I_CELL + 1]],
-             ints[io[I_USTART]:io[I_USTART + 1]], ints[io[I_UITEMS]:io[I_UITEMS + 1]], DENSE_PAIRS)
-    log[step] = _accumulate(gaps, flew, scalars[S_THRESHOLD], step == 0, min_sep,
-                            ints[io[I_ENTRIES]:io[I_ENTRIES + 1]], ints[io[I_BELOW]:io[I_BELOW + 1]])
+    log[step] = _measure(
+        pos, flew, step == 0, ints[H_LAZY] == 1, f[fo[F_RADII]:fo[F_RADII + 1]], scalars[S_R_MAX],
+        scalars[S_THRESHOLD], scalars[S_REACH], free, ints[io[I_KIND]:io[I_KIND + 1]].reshape((m, 2)), circles,
+        outlines, bound,
+        f[fo[F_GRID]:fo[F_GRID + 1]], ints[io[I_START]:io[I_START + 1]], ints[io[I_ITEMS]:io[I_ITEMS + 1]],
+        ints[io[I_SEEN]:io[I_SEEN + 1]], f[fo[F_GAPS]:fo[F_GAPS + 1]], ints[io[I_FLYING]:io[I_FLYING + 1]],
+        ints[io[I_CELL]:io[I_CELL + 1]], ints[io[I_USTART]:io[I_USTART + 1]], ints[io[I_UITEMS]:io[I_UITEMS + 1]],
+        f[fo[F_UGEOM]:fo[F_UGEOM + 1]], f[fo[F_PREV]:fo[F_PREV + 1]].reshape((n, 2)),
+        f[fo[F_CACHED]:fo[F_CACHED + 1]], f[fo[F_CACHED_DRIFT]:fo[F_CACHED_DRIFT + 1]],
+        f[fo[F_DRIFT]:fo[F_DRIFT + 1]], f[fo[F_LOWER]:fo[F_LOWER + 1]], f[fo[F_MIN]:fo[F_MIN + 1]],
+        ints[io[I_ENTRIES]:io[I_ENTRIES + 1]], ints[io[I_BELOW]:io[I_BELOW + 1]], DENSE_PAIRS)
     ints[H_STEP] = step + 1
 
 
@@ -431,10 +512,12 @@ class SeparationMeter:
     who flew into that state (at the start: everyone). Afterwards ``min_separation``
     (N,), ``log[:steps]`` (the smallest gap of each state) and ``entries`` (threshold
     entries per UAV) hold what ``separation_history`` + ``threshold_entries`` give for the
-    whole flight. ``floats`` and ``ints`` are the packed arrays ``meter_step`` takes.
+    whole flight. ``lazy=False`` computes every gap of every state (for tests; the
+    metrics are the same). ``floats`` and ``ints`` are the packed arrays ``meter_step``
+    takes.
     """
 
-    def __init__(self, world: WorldSpec, threshold: float, max_states: int):
+    def __init__(self, world: WorldSpec, threshold: float, max_states: int, lazy: bool = True, reach: float = 0.0):
         obstacles = world.obstacle_set
         n, m = len(world.uavs), len(obstacles)
         radii = np.array([u.radius for u in world.uavs], dtype=float)
@@ -448,17 +531,19 @@ class SeparationMeter:
         bound = np.concatenate([obstacles.bound_center.reshape(-1, 2), obstacles.bound_radius.reshape(-1, 1)], axis=1)
         grid, start, items = _obstacle_grid(world)
         float_parts = [radii, circles, packed_outlines, bound, grid, np.zeros(n), np.full(n, np.inf),
-                       np.full(max_states, np.inf), np.array([radii.max(), float(threshold)])]
-        int_parts = [kind, start, items, np.zeros(m + 1), np.zeros(n), np.zeros(n), np.zeros(n + 2), np.zeros(n),
-                     np.zeros(n), np.zeros(n)]
+                       np.full(max_states, np.inf), np.array([radii.max(), float(threshold), float(reach)]), np.zeros(5),
+                       np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(n)]
+        int_parts = [kind, start, items, np.zeros(m + 1), np.zeros(n), np.zeros(n),
+                     np.zeros(UAV_CELLS_PER_UAV * n + 2), np.zeros(n), np.zeros(n), np.zeros(n)]
         self.floats, f_off = _pack(float_parts, float)
         body, i_off = _pack(int_parts, np.int64, base=HEADER)
         header = np.zeros(HEADER, dtype=np.int64)
         header[H_FLOATS:H_FLOATS + F_END + 1] = f_off
         header[H_INTS:H_INTS + I_END + 1] = i_off
-        header[H_N], header[H_EDGES] = n, edges
+        header[H_N], header[H_EDGES], header[H_LAZY] = n, edges, int(lazy)
         self.ints = np.concatenate([header, body])
         self._f_off, self._i_off = f_off, i_off
+        self.free = np.zeros(n, dtype=bool)  # per state: flying and at least ``reach`` from everything
 
     def _floats(self, k: int) -> np.ndarray:
         return self.floats[self._f_off[k]:self._f_off[k + 1]]
@@ -483,6 +568,9 @@ class SeparationMeter:
         return self._ints(I_ENTRIES)
 
     def measure(self, positions: np.ndarray, flew: np.ndarray) -> np.ndarray:
-        """Measure one state; returns its gaps (scratch, overwritten by the next call)."""
-        meter_step(positions, flew, self.floats, self.ints)
-        return self._floats(F_GAPS)
+        """Measure one state; returns the gaps computed for it, never negative (+inf for a
+        UAV not flying, NaN where the lazy meter needed none; scratch, overwritten next call)."""
+        meter_step(positions, flew, self.free, self.floats, self.ints)
+        gaps = self._floats(F_GAPS)
+        out = np.where(flew, np.maximum(gaps, 0.0), np.inf)
+        return np.where(flew & np.isnan(gaps), np.nan, out)

@@ -117,7 +117,7 @@ B_TOLERANCE, B_WIDTH, B_HEIGHT, B_PROGRESS, B_GIVE_UP, B_LIMIT = range(6)  # sca
 
 
 @njit(cache=True, _nrt=False)
-def after_step(now, before, flying, time, book, flags, meter_floats, meter_ints):
+def after_step(now, before, flying, time, book, flags, free, meter_floats, meter_ints):
     """Everything the loop does after the physics step, in one compiled call (each
     argument of a call costs numba's dispatch about 0.2 us): ``account_step`` and the
     separation meter (``separation.meter_step``). ``book`` packs goals (N, 2), path,
@@ -132,7 +132,7 @@ def after_step(now, before, flying, time, book, flags, meter_floats, meter_ints)
     n_events, gave_up = account_step(now, before, flying, goals, s[B_TOLERANCE], s[B_WIDTH], s[B_HEIGHT], flags[1],
                                      book[2 * n:3 * n], book[3 * n:4 * n], book[4 * n:5 * n], time, s[B_PROGRESS],
                                      flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT])
-    meter_step(now, flying, meter_floats, meter_ints)
+    meter_step(now, flying, free, meter_floats, meter_ints)
     return n_events, gave_up
 
 
@@ -190,7 +190,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         positions[0], velocities[0], active_log[0] = slot_pos[0], slot_vel[0], slot_act[0]
     n_recorded = 1
 
-    meter = SeparationMeter(world, threshold, max_steps + 1)
+    reach = getattr(air, "reach", 0.0)  # the engine's contact reach: who it need not step
+    meter = SeparationMeter(world, threshold, max_steps + 1, reach=reach)
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
     book = np.zeros(6 * n + 6)   # after_step's packed arrays, viewed here by name
@@ -208,7 +209,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     events = flags[0]
     flags[1] = 1  # every UAV starts inside the region
     exits: list[RegionExit] = []
-    meter_f, meter_i = meter.floats, meter.ints
+    meter_f, meter_i, free = meter.floats, meter.ints, meter.free
 
     t_observe = t_controller = t_physics = 0.0
     obstacles, size, dt = world.obstacle_set, world.size, world.dt
@@ -224,7 +225,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = clock()
-        air.step(forces, dt)
+        air.step(forces, dt, free)
         t2 = clock()
         t_observe += t0 - t_obs
         t_controller += t1 - t0
@@ -233,7 +234,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         s1 = slot(step)
         now = slot_pos[s1]
         np.copyto(now, air.positions)
-        n_events, gave_up = after_step(now, before, flying, air.time, book, flags, meter_f, meter_i)
+        n_events, gave_up = after_step(now, before, flying, air.time, book, flags, free, meter_f, meter_i)
         if n_events:  # rare: Python per UAV only here
             for i in np.flatnonzero(events):
                 if events[i] & EXITED:

@@ -212,13 +212,13 @@ def test_every_body_is_within_its_limit_after_every_substep(write_world):
             worst = []
 
             def probe(air, s):
-                v = air._read()[:len(air.bodies), air._vel_col:air._vel_col + 2]
+                v = air.substep_velocities()
                 worst.append(float((np.hypot(v[:, 0], v[:, 1]) / limit).max()))
             pilot = _OnEngine(build(world), on_substep=probe)
             fly(world, pilot, max_time=40.0)
             assert max(worst) <= 1.0, (world.name, pilot.name, max(worst))
             checked += len(worst)
-            clamped += pilot.air.clamped_substeps
+            clamped += pilot.air.clamped_substeps + pilot.air.free_caps
     assert checked > 30_000 and clamped > 100  # the clamp did act (contacts, pushes)
 
 
@@ -243,7 +243,7 @@ def test_batch_cap_flies_the_callback_cap_bit_for_bit_until_a_contact(write_worl
         assert a.contacts[:1] == b.contacts[:1], (world.name, name)
         assert a.positions[:until].tobytes() == b.positions[:until].tobytes(), (world.name, name)
         assert a.velocities[:until].tobytes() == b.velocities[:until].tobytes(), (world.name, name)
-        binding += air.clamped_substeps
+        binding += air.clamped_substeps + air.free_caps
     assert clean >= 7 and binding > 100  # the push rides its limit: the clamp reproduced the cap each time
 
 
@@ -255,7 +255,7 @@ def test_replayed_velocities_are_pymunks_bit_for_bit():
     seen = []
 
     def probe(air, s):
-        seen.append(air._read()[:len(air.bodies), air._vel_col:air._vel_col + 2].copy())
+        seen.append(air.substep_velocities())
     pilot = _OnEngine(make_controller("fepf", world), on_substep=probe)
     flight = fly(world, pilot, max_time=30.0)
     air = pilot.air
