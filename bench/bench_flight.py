@@ -15,9 +15,11 @@ Worlds: `generate --uavs N --seed 1` at the paper's density (14 UAVs and 6 obsta
   step the preferred velocities straight at the goals (numpy), `set_agent_pref_velocity`
   per agent, `do_step`, `get_agent_position` per agent, arrivals moved out of the way.
   It flies as long as the FEPF flight did (simulated), or until every agent arrived.
-- The bare-pymunk floor: the same bodies and obstacles in the same pymunk space, the same
-  substeps, forces set every substep as the loop sets them, no Python callback, no
-  controller, no bookkeeping: what pymunk alone costs; the loop's overhead is the ratio.
+- The bare-pymunk floor: every UAV a body in one pymunk space with the obstacles, the
+  same substeps, forces set before every substep, no Python callback, no controller, no
+  bookkeeping: what stepping every body in pymunk costs. The flight loop steps in pymunk
+  only the UAVs within contact reach of something (fepf_pymunk/physics.py), so it can
+  beat this floor; the ratio shows by how much.
 
 The largest size also runs the FEPF flight in a fresh process and prints its peak
 memory (ru_maxrss). Targets (issue 12): at least 1x ORCA at 14 UAVs, 2x at 100, 3x at 400
@@ -39,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import row  # noqa: E402
+from common import bare_pymunk, row  # noqa: E402
 
 TARGETS = {14: 1.0, 100: 2.0, 400: 3.0, 1000: 3.0}
 
@@ -102,26 +104,6 @@ def orca_flight(world, sim_seconds: float) -> tuple[float, float, int]:
             sim.set_agent_max_speed(int(i), 0.0)
     wall = time.perf_counter() - t0
     return step * world.dt / wall, wall, int((~flying).sum())
-
-
-def bare_pymunk(world, steps: int) -> float:
-    """The same pymunk space flown with constant forces: sim-s per wall-s."""
-    import pymunk.batch as batch
-
-    from fepf_pymunk.physics import AirSpace
-    air = AirSpace(world)
-    heading = np.array([u.goal for u in world.uavs]) - air.positions
-    heading /= np.hypot(heading[:, 0], heading[:, 1])[:, None]
-    for body, v, u in zip(air.bodies, heading, world.uavs):
-        body.velocity = tuple(v * u.speed)
-    air._forces[:] = 0.0
-    h = world.dt / air.substeps
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        for _ in range(air.substeps):
-            batch.set_space_bodies(air.space, batch.BodyFields.FORCE, air._force_buffer)
-            air.space.step(h)
-    return steps * world.dt / (time.perf_counter() - t0)
 
 
 def peak_memory(path: Path) -> tuple[float, float, int]:

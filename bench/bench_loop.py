@@ -1,8 +1,10 @@
 """Control steps per second of the flight loop with `direct`, and where the time goes.
 
-Reference, measured in the same run: the bare pymunk space of the same world stepped
-with the same substeps and constant forces (no controller, no metrics, no Python
-bookkeeping). The ratio is the loop's speed as a share of pymunk's alone.
+Reference, measured in the same run: every UAV of the same world a body in one pymunk
+space, stepped with the same substeps and forces set before each substep (no controller,
+no metrics, no Python bookkeeping: ``common.bare_pymunk``). The loop steps in pymunk only
+the UAVs within contact reach of something, so the ratio can exceed 1; the ring world
+crosses every UAV through the middle, so here many are.
 
     python bench/bench_loop.py
 """
@@ -10,31 +12,15 @@ bookkeeping). The ratio is the loop's speed as a share of pymunk's alone.
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import random_world, row  # noqa: E402
+from common import bare_pymunk, random_world, row  # noqa: E402
 
 from fepf_pymunk.controllers import make_controller  # noqa: E402
-from fepf_pymunk.physics import AirSpace  # noqa: E402
 from fepf_pymunk.simulation import fly  # noqa: E402
 
 STEPS = 400  # control steps per measurement (20 s of flight at dt = 0.05 s)
-
-
-def bare_pymunk(world, steps: int) -> float:
-    air = AirSpace(world)
-    forces = np.zeros((len(world.uavs), 2))
-    forces[:, 0] = 1.0
-    air.step(forces, world.dt)
-    h = world.dt / air.substeps
-    t0 = time.perf_counter()
-    for _ in range(steps * air.substeps):
-        air.space.step(h)
-    return steps / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -48,12 +34,12 @@ def main() -> None:
             if best is None or rate > best[0]:
                 best = (rate, flight)
         rate, flight = best
-        ref = max(bare_pymunk(world, flight.steps) for _ in range(3))
+        ref = max(bare_pymunk(world, flight.steps) for _ in range(3)) / world.dt
         share = flight.clock["physics"] / flight.wall_seconds
         ctrl = flight.clock["controller"] / flight.wall_seconds
         print(row(f"direct loop, {n} UAVs + 10 obstacles", rate, "steps/s", "bare pymunk steps/s", ref))
-        print(f"{'':<44} time share: pymunk {share:5.1%}, controller {ctrl:5.1%}, "
-              f"loop bookkeeping & metrics {1 - share - ctrl:5.1%}")
+        print(f"{'':<44} time share: pymunk and free flight {share:5.1%}, controller {ctrl:5.1%}, "
+              f"loop bookkeeping & metrics {1 - share - ctrl:5.1%}; {len(flight.contacts)} contacts")
 
 
 if __name__ == "__main__":

@@ -35,3 +35,28 @@ def random_world(n_uavs: int, n_obstacles: int = 10, seed: int = 0, size: float 
 
 def row(label: str, value: float, unit: str, ref_label: str, ref: float) -> str:
     return f"{label:<44} {value:>12.1f} {unit:<10} {ref_label:<28} {ref:>12.1f}   ratio {value / ref:6.3f}"
+
+
+def bare_pymunk(world: WorldSpec, steps: int) -> float:
+    """The pymunk floor, in sim seconds per wall second: every UAV of the world a body in
+    one pymunk space with the obstacles (the airspace's own shapes), flying straight at
+    its goal at full speed, stepped with the airspace's substeps and forces set before
+    each substep, as a pymunk user would (batch call, Space.step); no controller, no
+    Python callback, no bookkeeping."""
+    import time
+
+    import pymunk.batch as batch
+
+    from fepf_pymunk.physics import AirSpace
+    air = AirSpace(world)
+    heading = np.array([u.goal for u in world.uavs]) - air.positions
+    heading /= np.hypot(heading[:, 0], heading[:, 1])[:, None]
+    air.velocities[:] = heading * np.array([u.speed for u in world.uavs])[:, None]
+    air.step(np.zeros((len(world.uavs), 2)), world.dt)  # every UAV joins the space (no free mask)
+    h = world.dt / air.substeps
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for _ in range(air.substeps):
+            batch.set_space_bodies(air.space, batch.BodyFields.FORCE, air._force_buffer)
+            air.space.step(h)
+    return steps * world.dt / (time.perf_counter() - t0)

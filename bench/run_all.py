@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["bench_fuzzy.py", "bench_loop.py", "bench_fepf.py", "bench_orca.py", "bench_ga.py", "bench_render.py"]
+SCRIPTS = ["bench_flight.py", "bench_fuzzy.py", "bench_loop.py", "bench_fepf.py", "bench_orca.py", "bench_ga.py", "bench_render.py"]
 
 
 def main() -> int:

@@ -42,6 +42,8 @@ def _cmd_run(args) -> int:
     from fepf_pymunk.world import load_world
 
     world = load_world(args.world)
+    if args.record_every < 1:
+        raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
     names = [c.strip() for c in (args.compare or args.controller).split(",") if c.strip()]
     if not names:
         raise InputError(args.world, "--compare", "needs at least one controller name")
@@ -54,7 +56,7 @@ def _cmd_run(args) -> int:
             from fepf_pymunk.explain import ExplainAt
             probe = ExplainAt.parse(controller, world, args.explain)
             controller = probe
-        flight = fly(world, controller, seed=args.seed)
+        flight = fly(world, controller, seed=args.seed, record_every=args.record_every)
         flights.append((flight, getattr(controller, "controller", controller)))
         summaries.append(summarize(flight))
         print(table(summaries[-1]))
@@ -221,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--speedup", type=float, default=4.0,
                      help="simulated seconds per second of video (default 4)")
     run.add_argument("--follow", metavar="UAV", help="in the video, follow one UAV and show its firing rules")
+    run.add_argument("--record-every", type=int, default=1, metavar="K",
+                     help="keep every K-th state of the trajectory (plots, video); the metrics are measured at "
+                          "every step whatever K is (default 1: every state)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--explain", metavar="UAV@SECONDS",
                      help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")

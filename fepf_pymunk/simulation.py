@@ -69,8 +69,10 @@ class Flight:
         return float(self.times[-1])
 
     def sample_at(self, t: float) -> int:
-        """Index of the last recorded state at or before time ``t`` [s]."""
-        return max(0, int(np.searchsorted(self.times, t + 1e-9, side="right")) - 1)
+        """Index of the last recorded state at or before time ``t`` [s] (never past the end)."""
+        if self.record_every == 1:
+            return max(0, min(int(t / self.world.dt + 1e-9), len(self.times) - 1))
+        return max(0, int(np.searchsorted(self.times, t + 1e-9 * self.world.dt, side="right")) - 1)
 
 
 @njit(cache=True, _nrt=False)

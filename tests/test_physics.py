@@ -1,13 +1,18 @@
 """Physics sanity: straight flight, the speed cap, contacts, tunnelling, parking."""
 
+import sys
+
 import numpy as np
 import pytest
 
-from conftest import world_text
+from conftest import WORLDS, world_text
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.physics import AirSpace
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
+
+sys.path.insert(0, str(WORLDS.parent / "bench"))
+from common import random_world  # noqa: E402  (bench/common.py: the benchmarks' random worlds)
 
 
 def one_uav(start, goal, radius=0.4, speed=7.5):
@@ -298,3 +303,69 @@ def test_raw_batch_calls_equal_pymunks_public_calls(write_world):
             out.append(fly(world, pilot, max_time=40.0))
         assert out[0].positions.tobytes() == out[1].positions.tobytes()
         assert out[0].contacts == out[1].contacts
+
+
+class _Full(_OnEngine):
+    """Flown with every flying UAV in pymunk at every step (no free mask): the reference."""
+
+    def make_engine(self, world):
+        air = super().make_engine(world)
+        step = air.step
+        air.step = lambda forces, dt, free=None: step(forces, dt, None)
+        return air
+
+
+def test_stepping_only_uavs_within_reach_changes_no_contact(write_world):
+    """pymunk steps only the UAVs within contact reach of something; flights with many
+    contacts record the same contacts as stepping every UAV, and the same trajectories
+    bit for bit, except where two contacts act at once (pymunk then solves them in an
+    order its broadphase picks, which depends on the bodies in the space: last-bit
+    differences that a flight can grow)."""
+    sys_worlds = [random_world(24, 10, seed=3), random_world(6, 4, seed=2), load_world("worlds/training.toml"),
+                  load_world("worlds/training-polygons.toml")] + _crowded_worlds(write_world)
+    bitwise = 0
+    for world in sys_worlds:
+        for name in ("direct", "fepf2"):
+            lean, full = _OnEngine(make_controller(name, world)), _Full(make_controller(name, world))
+            a, b = fly(world, lean, max_time=60.0), fly(world, full, max_time=60.0)
+            assert [(c.time, c.a, c.b) for c in a.contacts] == [(c.time, c.a, c.b) for c in b.contacts]
+            if a.positions.tobytes() == b.positions.tobytes():
+                bitwise += 1
+            else:
+                assert np.abs(a.positions - b.positions).max() < 0.05, (world.name, name)
+            assert full.air.member_steps == full.air._control_steps  # the reference stepped everyone
+            if world.name == "bench-24":
+                assert lean.air.member_steps < 0.9 * full.air.member_steps  # and the lean one did not
+    assert bitwise >= 9
+
+
+def test_member_order_mirrors_pymunks_bodies():
+    """UAVs join and leave the space many times; the batch rows must stay theirs."""
+    world = random_world(24, 10, seed=3)
+    checks = []
+
+    def probe(air, s):
+        if s == 0:
+            air.check_member_order()
+            checks.append(len(air.members))
+    pilot = _OnEngine(make_controller("direct", world), on_substep=probe)
+    fly(world, pilot, max_time=60.0)
+    assert len(set(checks)) > 5 and max(checks) > 3  # membership did change, often
+
+
+def test_record_every_from_the_command_line(tmp_path):
+    import json
+
+    from conftest import run_cli
+    outs = []
+    for k in ("1", "9"):
+        out = tmp_path / f"k{k}.json"
+        proc = run_cli("run", "worlds/head-on.toml", "--controller", "fepf", "--record-every", k, "--json", out,
+                       "--plot", tmp_path / f"k{k}.png", "--video", tmp_path / f"k{k}.mp4", "--quiet")
+        assert proc.returncode == 0, proc.stderr
+        outs.append(json.loads(out.read_text()))
+        assert (tmp_path / f"k{k}.mp4").stat().st_size > 10_000
+    for key in ("total_path_length_m", "min_separation_m", "collisions", "threshold_violations", "steps"):
+        assert outs[0][key] == outs[1][key], key
+    proc = run_cli("run", "worlds/head-on.toml", "--record-every", "0")
+    assert proc.returncode == 2 and "--record-every" in proc.stderr and "Traceback" not in proc.stderr

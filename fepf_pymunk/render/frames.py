@@ -140,11 +140,14 @@ class Scene:
 def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
     """Draw the flight at time ``t`` [s] onto ``surf`` (positions interpolated between steps)."""
     f, vp, world = scene.flight, scene.viewport, scene.flight.world
-    dt = world.dt
     last = len(f.times) - 1
-    k = min(int(t / dt + 1e-9), last)
-    a = 0.0 if k >= last else min(1.0, max(0.0, t / dt - k))
+    k = min(f.sample_at(t), last)
     k1 = min(k + 1, last)
+    if f.record_every == 1:
+        a = 0.0 if k >= last else min(1.0, max(0.0, t / world.dt - k))
+    else:  # between two recorded states, however far apart
+        span_s = f.times[k1] - f.times[k]
+        a = 0.0 if k >= last or span_s <= 0 else min(1.0, max(0.0, (t - f.times[k]) / span_s))
     pos = f.positions[k] * (1 - a) + f.positions[k1] * a
     vel = f.velocities[k] * (1 - a) + f.velocities[k1] * a
     flying = f.active[k]
@@ -154,8 +157,7 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
         pygame.draw.polygon(surf, ELLIPSE, ring, 2)
 
     # fading trails: the last TRAIL_SECONDS in TRAIL_SHADES pieces, older ones paler
-    span = int(TRAIL_SECONDS / dt)
-    first = max(0, k - span)
+    first = max(0, k - int(TRAIL_SECONDS / (world.dt * f.record_every)))
     px = vp.to_px(f.positions[first:k + 1])
     px = np.concatenate([px, vp.to_px(pos)[None]], axis=0)
     bounds = np.linspace(0, len(px) - 1, TRAIL_SHADES + 1).astype(int)
@@ -190,7 +192,7 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
 
     for contact in f.contacts:
         if contact.time <= t < contact.time + CONTACT_FLASH_S:
-            kc = min(int(contact.time / dt), last)
+            kc = min(f.sample_at(contact.time), last)
             pygame.draw.circle(surf, CONTACT, vp.to_px(f.positions[kc, contact.a_index]), 10, 2)
 
     _hud(scene, surf, t, k)
@@ -204,7 +206,7 @@ def _hud(scene: Scene, surf: pygame.Surface, t: float, k: int) -> None:
     contacts = sum(1 for c in f.contacts if c.time <= t)
     arrived = int(np.sum(f.arrival_time <= t + 1e-9))
     font = scene.font(max(16, surf.get_width() // 48))
-    sep = scene.separation_so_far[k]
+    sep = scene.separation_so_far[min(int(t / f.world.dt + 1e-9), len(f.separation_log) - 1)]
     lines = [f"{f.world.name} | {f.controller} | t = {t:6.2f} s",
              f"arrived {arrived}/{len(f.world.uavs)}   contacts {contacts}   tau = {f.threshold:.1f} m",
              "min separation so far " + (f"{sep:.2f} m" if np.isfinite(sep) else "-")]
