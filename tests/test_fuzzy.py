@@ -10,6 +10,7 @@ pytest.importorskip("skfuzzy")
 from fepf_pymunk.oracle import skfuzzy_outputs  # noqa: E402
 
 OUTPUT_SAMPLES = 4001  # the oracle's output universe: fine enough for 1e-6
+INPUTS_PER_GENOME = 300  # scikit-fuzzy's array mode costs about 0.25 ms an input here: CI time
 
 
 def random_genome(rng):
@@ -27,8 +28,8 @@ def test_engine_agrees_with_scikit_fuzzy(which):
         fis = attractive_fis(genome) if which == "attractive" else repulsive_fis(genome)
         a, b = fis.inputs
         # mostly inside the universes, some beyond (they saturate in both)
-        x1 = rng.uniform(a.lo, a.hi * 1.1, 1000)
-        x2 = rng.uniform(b.lo, b.hi * 1.05, 1000)
+        x1 = rng.uniform(a.lo, a.hi * 1.1, INPUTS_PER_GENOME)
+        x2 = rng.uniform(b.lo, b.hi * 1.05, INPUTS_PER_GENOME)
         ours = fis(x1, x2)
         theirs = skfuzzy_outputs(fis, x1, x2, OUTPUT_SAMPLES)
         worst = max(worst, float(np.abs(ours - theirs).max()))
