@@ -175,6 +175,23 @@ def _surely_not_nearer(dx, dy, reach):
 
 
 @njit(cache=True, _nrt=False)
+def _ring_cell(cx, cy, ring, m, nx, ny):
+    """Cell m of the square ring of cells at Chebyshev distance ``ring`` from (cx, cy)
+    (1 cell for ring 0, else 8 ring: the top and bottom rows, then the two sides), or -1
+    where it lies outside the nx x ny grid."""
+    if ring == 0:
+        gx, gy = cx, cy
+    elif m < 2 * (2 * ring + 1):  # the two full rows
+        gx, gy = cx - ring + m % (2 * ring + 1), (cy - ring if m < 2 * ring + 1 else cy + ring)
+    else:  # the two sides, between the rows
+        k = m - 2 * (2 * ring + 1)
+        gx, gy = (cx - ring if k < 2 * ring - 1 else cx + ring), cy - ring + 1 + k % (2 * ring - 1)
+    if gx < 0 or gy < 0 or gx >= nx or gy >= ny:
+        return -1
+    return gy * nx + gx
+
+
+@njit(cache=True, _nrt=False)
 def _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best):
     """The smaller of ``best`` and the exact gap to obstacle k, computed only if its
     enclosing circle can beat ``best`` (as the reference decides it: lower < best)."""
@@ -218,39 +235,42 @@ def _obstacle_gap_grid(px, py, r, kind, circles, outlines, bound, grid, start, i
     for ring in range(ring_max + 1):
         if ring > 0 and (ring - 1) * cell - r >= best:
             break  # an obstacle listed in no cell within ring - 1 is at least this far away
-        for gy in range(max(cy - ring, 0), min(cy + ring, ny - 1) + 1):
-            edge_row = gy == cy - ring or gy == cy + ring
-            gx = cx - ring
-            while gx <= cx + ring:
-                if 0 <= gx < nx:
-                    c = gy * nx + gx
-                    for q in range(start[c], start[c + 1]):
-                        k = items[q]
-                        if seen[k] != stamp:
-                            seen[k] = stamp
-                            best = _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best)
-                gx += 1 if (edge_row or ring == 0) else 2 * ring
+        for m in range(max(1, 8 * ring)):
+            c = _ring_cell(cx, cy, ring, m, nx, ny)
+            if c < 0:
+                continue
+            for q in range(start[c], start[c + 1]):
+                k = items[q]
+                if seen[k] != stamp:
+                    seen[k] = stamp
+                    best = _try_obstacle(px, py, r, k, kind, circles, outlines, bound, best)
     return best
 
 
 @njit(cache=True, _nrt=False)
+def _try_uav(pos, radii, i, j, best):
+    """The smaller of ``best`` and UAV i's gap to UAV j, (|p_i - p_j| - r_i) - r_j as the
+    reference computes it, skipped when surely no smaller."""
+    dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
+    if best < np.inf and _surely_not_nearer(dx, dy, best + radii[i] + radii[j]):
+        return best
+    return min(best, math.hypot(dx, dy) - radii[i] - radii[j])
+
+
+@njit(cache=True, _nrt=False)
 def _uav_gap_dense(pos, radii, flying_idx, n_fly, a):
-    """_nearest_uav_gap's dense branch for flying UAV a: min over b of (|p_a - p_b| - r_a) - r_b."""
+    """_nearest_uav_gap's dense branch for flying UAV a: min over the other flying UAVs."""
     i = flying_idx[a]
     best = np.inf
     for b in range(n_fly):
         if b != a:
-            j = flying_idx[b]
-            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
-            if best < np.inf and _surely_not_nearer(dx, dy, best + radii[i] + radii[j]):
-                continue
-            best = min(best, math.hypot(dx, dy) - radii[i] - radii[j])
+            best = _try_uav(pos, radii, i, flying_idx[b], best)
     return best
 
 
 @njit(cache=True, _nrt=False)
 def _build_uav_grid(pos, flying_idx, n_fly, cell_of, start, items, geometry):
-    """The flying UAVs into a uniform grid of about GRID_UAVS_PER_CELL^-1 cells per UAV over
+    """The flying UAVs into a uniform grid of about UAV_CELLS_PER_UAV cells per UAV over
     their bounding box (a counting sort; each cell lists its UAVs in flying order).
     ``geometry`` gets x0, y0, cell size, nx, ny."""
     xlo, ylo, xhi, yhi = np.inf, np.inf, -np.inf, -np.inf
@@ -297,21 +317,14 @@ def _uav_gap_grid(pos, radii, flying_idx, a, r_max, cell_of, start, items, geome
     for ring in range(ring_max + 1):
         if ring > 0 and (ring - 1) * cell - radii[i] - r_max >= best:
             break  # a UAV in no cell within ring - 1 is at least this far away
-        for gy in range(max(cy - ring, 0), min(cy + ring, ny - 1) + 1):
-            edge_row = gy == cy - ring or gy == cy + ring
-            gx = cx - ring
-            while gx <= cx + ring:
-                if 0 <= gx < nx:
-                    cc = gy * nx + gx
-                    for q in range(start[cc], start[cc + 1]):
-                        b = items[q]
-                        if b != a:
-                            j = flying_idx[b]
-                            dx, dy = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1]
-                            if best < np.inf and _surely_not_nearer(dx, dy, best + radii[i] + radii[j]):
-                                continue
-                            best = min(best, math.hypot(dx, dy) - radii[i] - radii[j])
-                gx += 1 if (edge_row or ring == 0) else 2 * ring
+        for m in range(max(1, 8 * ring)):
+            cc = _ring_cell(cx, cy, ring, m, nx, ny)
+            if cc < 0:
+                continue
+            for q in range(start[cc], start[cc + 1]):
+                b = items[q]
+                if b != a:
+                    best = _try_uav(pos, radii, i, flying_idx[b], best)
     return best
 
 
