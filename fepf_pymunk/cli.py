@@ -48,6 +48,7 @@ def _cmd_run(args) -> int:
     if not names:
         raise InputError(args.world, "--compare", "needs at least one controller name")
     video = _video_settings(args, world)
+    snapshot_path, snapshot_t = _snapshot(args, world)
     flights, summaries, probe = [], [], None
     for name in names:
         rng = np.random.default_rng(args.seed)
@@ -75,12 +76,38 @@ def _cmd_run(args) -> int:
         from fepf_pymunk.plots import plot_trajectories
         plot_trajectories([f for f, _ in flights], args.plot)
         print(f"wrote {args.plot}")
+    if args.snapshot:
+        from fepf_pymunk.render.video import VideoSettings, render_snapshot
+        flight, controller = flights[0]
+        render_snapshot(flight, snapshot_path, snapshot_t, VideoSettings(width=args.width, follow=args.follow),
+                        controller=controller, zoom_m=args.zoom)
+        print(f"wrote {snapshot_path} (t = {snapshot_t:g} s)")
     if video is not None:
         from fepf_pymunk.render.video import render_video
         flight, controller = flights[0]
         frames = render_video(flight, args.video, video, controller=controller)
         print(f"wrote {args.video} ({frames} frames, {video.width} px wide, {video.fps} fps, x{video.speedup:g})")
     return 0
+
+
+def _snapshot(args, world):
+    """--snapshot FILE.png@SECONDS, checked before flying."""
+    if not args.snapshot:
+        return None, None
+    path, sep, when = args.snapshot.rpartition("@")
+    if not sep or Path(path).suffix.lower() != ".png":
+        raise InputError(args.snapshot, "--snapshot", "expected FILE.png@SECONDS")
+    try:
+        t = float(when)
+    except ValueError:
+        raise InputError(args.snapshot, "--snapshot", f"{when!r} is not a number of seconds") from None
+    if not (t >= 0 and t < float("inf")):
+        raise InputError(args.snapshot, "--snapshot", f"the time must be >= 0 s, got {when}")
+    if args.zoom is not None and not args.zoom > 0:
+        raise InputError(args.snapshot, "--zoom", f"must be > 0 m, got {args.zoom}")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r}")
+    return path, t
 
 
 def _video_settings(args, world):
@@ -107,7 +134,8 @@ def _cmd_explain(args) -> int:
     print(describe(params))
     if args.plot:
         from fepf_pymunk.plots import plot_memberships
-        plot_memberships(params.genome, args.plot, title=f"FEPF membership functions ({Path(params.source).name})")
+        plot_memberships(params.genome, args.plot, title=f"FEPF membership functions ({Path(params.source).name})",
+                         repulsive_max=params.design.repulsive_max)
         print(f"wrote {args.plot}")
     return 0
 
@@ -132,7 +160,9 @@ def _cmd_matrix(args) -> int:
 
 def _cmd_generate(args) -> int:
     from fepf_pymunk import atomic
-    from fepf_pymunk.generator import generate, paper_obstacles
+    import dataclasses
+
+    from fepf_pymunk.generator import GeneratorSettings, generate, paper_obstacles
     from fepf_pymunk.world import parse_world
     from fepf_pymunk.worldfile import format_world
     import tomllib
@@ -141,13 +171,16 @@ def _cmd_generate(args) -> int:
     for flag, value, least in (("--uavs", args.uavs, 1), ("--obstacles", args.obstacles, 0)):
         if value < least:
             raise InputError(args.out, flag, f"must be at least {least}, got {value}")
+    settings = dataclasses.replace(GeneratorSettings.paper_density(args.uavs), concave=args.concave)
     try:
-        world = generate(args.uavs, args.seed, args.obstacles)
+        world = generate(args.uavs, args.seed, args.obstacles, settings=settings)
     except ValueError as exc:
         raise InputError(args.out, "--uavs/--obstacles", str(exc)) from None
     header = (f"Random world: python -m fepf_pymunk generate --uavs {args.uavs} --seed {args.seed} "
-              f"--obstacles {args.obstacles}\nStarts in a band along one edge, goals on the opposite side; "
-              "no local-minimum or GNRON traps (Sec. 4.1.2).")
+              f"--obstacles {args.obstacles}" + (" --concave" if args.concave else "")
+              + "\nStarts in a band along one edge, goals on the opposite side; "
+              + ("no GNRON or symmetric-blocking traps; concave U and L obstacles among the convex ones."
+                 if args.concave else "no local-minimum or GNRON traps (Sec. 4.1.2)."))
     text = format_world(world, header)
     parse_world(tomllib.loads(text), args.out)  # what is written must load
     atomic.write_text(args.out, text)
@@ -202,6 +235,28 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _cmd_contacts(args) -> int:
+    from fepf_pymunk.compare import case_path, read_rows
+    from fepf_pymunk.safety import fly_case_contacts, summary, write_rows
+    from tuning.executors import make_map
+    folder = Path(args.folder)
+    csv_path = folder / "cases.csv"
+    if not csv_path.is_file():
+        raise InputError(str(csv_path), "cases.csv", "no comparison here: run `compare --out` into this folder first")
+    wanted = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    rows = [r for r in read_rows(csv_path) if r["controller"] in wanted and r["contacts"] > 0]
+    tasks = [(r["controller"], r["uavs"], r["case"], str(case_path(folder, r["uavs"], r["case"]))) for r in rows]
+    mapper = make_map(args.workers)
+    try:
+        found = [row for batch in mapper(fly_case_contacts, tasks) for row in batch]
+    finally:
+        mapper.close()
+    write_rows(Path(args.out), found)
+    print(summary(found))
+    print(f"wrote {args.out} ({len(found)} contacts in {len(tasks)} flights)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m fepf_pymunk",
                                      description="Fly, check and measure UAV collision-avoidance worlds.")
@@ -223,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--speedup", type=float, default=4.0,
                      help="simulated seconds per second of video (default 4)")
     run.add_argument("--follow", metavar="UAV", help="in the video, follow one UAV and show its firing rules")
+    run.add_argument("--snapshot", metavar="FILE.png@SECONDS", help="write the video's frame at that time as a PNG")
+    run.add_argument("--zoom", type=float, metavar="METRES",
+                     help="with --snapshot: a square view this far either side of the --follow UAV")
     run.add_argument("--record-every", type=int, default=1, metavar="K",
                      help="keep every K-th state of the trajectory (plots, video); the metrics are measured at "
                           "every step whatever K is (default 1: every state)")
@@ -249,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--obstacles", type=int, default=None,
                      help="obstacles (default: the paper's density, 6 per 14 UAVs, at least 6)")
+    gen.add_argument("--concave", action="store_true",
+                     help="also U- and L-shaped (concave) obstacles: not the paper's protocol, for training")
     gen.add_argument("-o", "--out", required=True, metavar="FILE.toml")
     gen.set_defaults(func=_cmd_generate)
 
@@ -269,6 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", required=True, metavar="DIR")
     cmp_.add_argument("--quiet", action="store_true")
     cmp_.set_defaults(func=_cmd_compare)
+
+    con = sub.add_parser("contacts", help="re-fly a comparison's flights with contacts and classify every contact")
+    con.add_argument("folder", metavar="DIR", help="a compare --out folder (cases.csv and cases/)")
+    con.add_argument("--controllers", default="fepf1,fepf2")
+    con.add_argument("--workers", type=int, default=None)
+    con.add_argument("--out", required=True, metavar="FILE.csv")
+    con.set_defaults(func=_cmd_contacts)
 
     val = sub.add_parser("validate", help="check world files without flying them")
     val.add_argument("files", nargs="+", metavar="FILE")

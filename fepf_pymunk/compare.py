@@ -28,7 +28,7 @@ from fepf_pymunk.worldfile import format_world
 PAPER = {"controllers": ("epf", "fepf1", "fepf2"), "uavs": (4, 6, 8, 10, 12, 14), "cases": 100, "seed": 0}
 OBSTACLES_PER_CASE = 6
 COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_separation_m", "contacts",
-           "threshold_violations", "all_arrived", "sim_time_s", "wall_seconds")
+           "threshold_violations", "all_arrived", "arrived", "makespan_s", "flowtime_s", "sim_time_s", "wall_seconds")
 CSV_NAME = "cases.csv"
 BATCH_FLIGHTS = 64  # flights between CSV checkpoints: the workers wait for a batch's slowest flight
 
@@ -72,7 +72,8 @@ def fly_case(task: tuple) -> dict:
     return {"controller": controller, "uavs": uavs, "case": case, "seed": case_seed(seed, uavs, case),
             "total_path_length_m": s["total_path_length_m"], "min_separation_m": s["min_separation_m"],
             "contacts": s["collisions"], "threshold_violations": s["threshold_violations"],
-            "all_arrived": s["all_reached"], "sim_time_s": s["sim_time_s"],
+            "all_arrived": s["all_reached"], "arrived": s["arrived"], "makespan_s": s["makespan_s"],
+            "flowtime_s": s["flowtime_s"], "sim_time_s": s["sim_time_s"],
             "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
@@ -85,7 +86,11 @@ def read_rows(path: Path) -> list[dict]:
         r["uavs"], r["case"], r["seed"] = int(r["uavs"]), int(r["case"]), int(r["seed"])
         r["contacts"], r["threshold_violations"] = int(r["contacts"]), int(r["threshold_violations"])
         r["all_arrived"] = r["all_arrived"] == "True"
-        for k in ("total_path_length_m", "min_separation_m", "sim_time_s", "wall_seconds"):
+        r["arrived"] = int(r["arrived"]) if r.get("arrived") not in (None, "") else None
+        for k in ("total_path_length_m", "min_separation_m", "makespan_s", "flowtime_s", "sim_time_s", "wall_seconds"):
+            if k not in r:
+                r[k] = None  # a CSV from before these columns
+                continue
             r[k] = float(r[k]) if r[k] not in ("", "None") else None
     return rows
 

@@ -33,9 +33,11 @@ def _fis_lines(title: str, fis: MamdaniFIS, consequent: str) -> list[str]:
 
 
 def describe(params: FepfParams) -> str:
-    fis1, fis2 = attractive_fis(params.genome), repulsive_fis(params.genome)
+    fis1, fis2 = attractive_fis(params.genome), repulsive_fis(params.genome, params.design.repulsive_max)
     lines = [f"FEPF parameters from {params.source}",
              f"  threshold tau = {params.threshold_m:.3g} m ({params.threshold})",
+             f"  design: m_r universe up to {params.design.repulsive_max:g}, Table II "
+             + ("kept monotone" if params.design.monotone_rules else "free (the paper design)"),
              "  provenance: " + (", ".join(f"{k} = {v}" for k, v in params.provenance.items()) or "none"),
              f"  repulsion reaches {influence_range(params.genome):.3g} m (OBSDIST where Far's plateau starts)",
              ""]

@@ -38,6 +38,7 @@ class GeneratorSettings:
     min_obstacle_gap: float = 20.0   # [m] between obstacles: no symmetric blocking
     goal_clearance: float = 25.0     # [m] between an obstacle and any start or goal: no GNRON
     aligned_clearance: float = 4.0   # [m] an obstacle's centre keeps this far off every straight path
+    concave: bool = False            # also draw concave obstacles (U and L shapes): training worlds, not the protocol
     dt: float = 0.05                 # [s]
     max_time: float = 150.0          # [s]
     attempts: int = 20_000           # rejection-sampling budget
@@ -124,6 +125,19 @@ def _shape(kind: str, center: np.ndarray, extent: float, rng: np.random.Generato
         corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
         rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
         pts = center + corners @ rot.T
+    elif kind in ("u-shape", "l-shape"):  # concave: a U (a notch from one side) or an L, any orientation
+        w, d = extent, extent * rng.uniform(0.6, 1.0)
+        t = extent * rng.uniform(0.2, 0.3)          # wall thickness
+        a = rng.uniform(0, 2 * np.pi)
+        if kind == "u-shape":
+            nd = d * rng.uniform(0.5, 0.8)          # notch depth
+            corners = np.array([[-w / 2, -d / 2], [w / 2, -d / 2], [w / 2, d / 2], [w / 2 - t, d / 2],
+                                [w / 2 - t, d / 2 - nd], [-w / 2 + t, d / 2 - nd], [-w / 2 + t, d / 2], [-w / 2, d / 2]])
+        else:
+            corners = np.array([[-w / 2, -d / 2], [w / 2, -d / 2], [w / 2, -d / 2 + t], [-w / 2 + t, -d / 2 + t],
+                                [-w / 2 + t, d / 2], [-w / 2, d / 2]])
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        pts = center + corners @ rot.T
     else:  # a convex polygon: the hull of a few points on a jittered circle
         k = int(rng.integers(5, 9))
         angles = np.sort(rng.uniform(0, 2 * np.pi, k))
@@ -180,7 +194,7 @@ def _too_close(centroid: np.ndarray, radius: float, centres: np.ndarray, radii: 
 
 
 def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: GeneratorSettings) -> list[ObstacleSpec]:
-    kinds = ("triangle", "rectangle", "convex")
+    kinds = ("triangle", "rectangle", "convex") + (("u-shape", "l-shape") if s.concave else ())
     placed_centre = np.zeros((k, 2))   # centroids and bounding radii of the obstacles placed so far
     placed_radius = np.zeros(k)
     obstacles = []
@@ -189,7 +203,7 @@ def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: Generat
     ends = np.concatenate([starts, goals])
     inner = s.band + s.goal_clearance
     for n in range(k):
-        kind = kinds[n % 3]
+        kind = kinds[n % len(kinds)]
         for _ in range(s.attempts):
             extent = rng.uniform(*s.obstacle_size)
             center = rng.uniform(inner, s.size - inner, 2)

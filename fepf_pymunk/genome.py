@@ -3,11 +3,19 @@
 The paper's Fig. 3 (the membership functions) is missing, so this module is where the
 choice is made and named; docs/model.md draws and explains it. Every genome inside the
 bounds decodes to valid, strictly ordered partitions (tested).
+
+Two design choices are named here and switchable (``Design``; docs/safety.md):
+``repulsive_max``, the top of FIS-2's output universe (how hard the push can be against
+a pull of at most ``ATTRACTIVE_MAX``), and ``monotone_rules``, the constraint that a
+closer or more head-on obstacle never gets a weaker push term (``monotone_repulsion``).
+The "paper" design is the reading flown until 2026-12-16; "safe" is the one the shipped
+models are trained with.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,8 +33,9 @@ GOALDIST_MAX_M = 200.0          # [m] GOALDIST universe top (P1 + 2 P2 <= 150 st
 VELDIFF_MAX_MPS = 25.0          # [m/s] VELDIFF universe top (P3 + 2 P4 <= 21 stays inside)
 OBSDIST_MAX_M = 200.0           # [m] OBSDIST universe top (P6 + 2 P7 <= 150 stays inside)
 ATTRACTIVE_MAX = 1.25           # m_a universe top; 1 is full speed, more saturates
-REPULSIVE_MAX = 1.5             # m_r universe top
-REPULSIVE_MID_RANGE = (0.1, 1.0)  # P(11) in [0, 1] maps linearly to the Medium peak of m_r
+REPULSIVE_MAX = 1.5             # m_r universe top of the paper design (below cos(pi/4) x... see Design)
+REPULSIVE_MID_RANGE = (0.1, 1.0)  # P(11) in [0, 1] maps linearly to the Medium peak of m_r, for REPULSIVE_MAX
+SAFE_REPULSIVE_MAX = 4.0        # m_r universe top of the safe design
 MIN_CROSSOVER_FRACTION = 0.05   # ANGDIFF crossovers are at least this share of their room
 
 GOALDIST_TERMS = ("Close", "Medium", "Far")
@@ -51,6 +60,54 @@ DEFAULT_GENOME = np.array([
     3, 3, 3, 3, 3, 3, 3, 3,   # P12-P19: Table I free cells: Large unless close and slow
     3, 3, 1, 3, 2, 1,         # P20-P25: Table II free cells: push hard only at what lies ahead
 ])
+
+
+@dataclass(frozen=True)
+class Design:
+    """How a genome becomes the FEPF, beyond its 25 genes.
+
+    ``repulsive_max``: the m_r universe top. Algorithm 1 turns every push by pi/4, so only
+    cos(pi/4) m_r of it opposes a head-on approach, and a UAV far from its goal (m_a near
+    ATTRACTIVE_MAX = 1.25) keeps closing unless m_r > sqrt(2) m_a: above 1.77, beyond the
+    paper design's 1.5. The safe design's 4.0 leaves room for the push to win twice over.
+    The Medium peak's range (REPULSIVE_MID_RANGE) scales with it.
+    ``monotone_rules``: the GA keeps Table II monotone (``monotone_repulsion``)."""
+
+    repulsive_max: float = REPULSIVE_MAX
+    monotone_rules: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.repulsive_max) and self.repulsive_max > REPULSIVE_MID_RANGE[1]):
+            raise ValueError(f"repulsive_max must be a number above {REPULSIVE_MID_RANGE[1]:g}, "
+                             f"got {self.repulsive_max}")
+
+
+DESIGNS = {"paper": Design(), "safe": Design(SAFE_REPULSIVE_MAX, True)}
+
+# Table II's free cells as (row, column): rows OBSDIST Close, Medium (Far is fixed Zero),
+# columns ANGDIFF Small, Medium, Large; the gene of cell (i, j) is TABLE_II[i][j]
+_TABLE_II_FREE = [(i, j) for i in range(2) for j in range(3)]
+
+
+def monotone_repulsion(genome: np.ndarray) -> np.ndarray:
+    """The genome with Table II raised to the smallest monotone table at least as strong:
+    a cell's term becomes the strongest of the cells that are no closer and no more
+    head-on (farther rows, larger ANGDIFF columns, the Far row being Zero). So a closer
+    or more head-on obstacle never gets a weaker term. Only ever raises a push."""
+    g = np.array(genome, dtype=float)
+    table = np.ones((3, 3))
+    for i, j in _TABLE_II_FREE:
+        table[i, j] = g[TABLE_II[i][j] - 1]
+    for i in (1, 0):          # from the farthest free row inward
+        for j in (2, 1, 0):   # from the largest ANGDIFF column toward head-on
+            table[i, j] = max(table[i, j], table[i + 1, j], table[i, j + 1] if j < 2 else 1.0)
+    for i, j in _TABLE_II_FREE:
+        g[TABLE_II[i][j] - 1] = table[i, j]
+    return g
+
+
+def is_monotone(genome: np.ndarray) -> bool:
+    return bool(np.array_equal(monotone_repulsion(genome), np.asarray(genome, dtype=float)))
 
 
 def _three(name, labels, lo, a, width, hi) -> Partition:
@@ -103,8 +160,8 @@ def attractive_fis(genome) -> MamdaniFIS:
     return MamdaniFIS((goal, vel), out, _rules(TABLE_I, g))
 
 
-def repulsive_fis(genome) -> MamdaniFIS:
-    """FIS-2: OBSDIST and ANGDIFF -> repulsive magnitude m_r (Table II).
+def repulsive_fis(genome, repulsive_max: float = REPULSIVE_MAX) -> MamdaniFIS:
+    """FIS-2: OBSDIST and ANGDIFF -> repulsive magnitude m_r (Table II), on [-, repulsive_max].
 
     Zero is a trapezoid symmetric about 0, so when only Zero fires the centroid is
     exactly 0: the Far row pushes nothing, and pairs beyond OBSDIST's Far plateau can
@@ -117,9 +174,9 @@ def repulsive_fis(genome) -> MamdaniFIS:
     a = b * (1 - d) * g[7] / math.pi
     c = b + (math.pi - b) * (d + (1 - 2 * d) * g[9] / math.pi)
     ang = Partition("ANGDIFF", ANGDIFF_TERMS, 0.0, a, b, c, math.pi)
-    lo, hi = REPULSIVE_MID_RANGE
+    lo, hi = (v * repulsive_max / REPULSIVE_MAX for v in REPULSIVE_MID_RANGE)
     m = lo + (hi - lo) * g[10]
-    out = Partition("m_r", REPULSIVE_TERMS, -m, m / 2, m, (m + REPULSIVE_MAX) / 2, REPULSIVE_MAX, low_top=-m / 2)
+    out = Partition("m_r", REPULSIVE_TERMS, -m, m / 2, m, (m + repulsive_max) / 2, repulsive_max, low_top=-m / 2)
     return MamdaniFIS((dist, ang), out, _rules(TABLE_II, g))
 
 

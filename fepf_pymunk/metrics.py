@@ -14,6 +14,15 @@ def _num(x: float, digits: int = 3) -> float | None:
     return None if math.isnan(x) or math.isinf(x) else round(x, digits)
 
 
+def time_to_goal(arrival_time: np.ndarray) -> tuple[float, float]:
+    """Makespan (the last arrival) and flowtime (the sum of the arrival times) [s]; NaN
+    unless every UAV arrived (a flight that leaves a UAV out has neither)."""
+    t = np.asarray(arrival_time, dtype=float)
+    if len(t) == 0 or np.isnan(t).any():
+        return float("nan"), float("nan")
+    return float(t.max()), float(t.sum())
+
+
 def summarize(flight: Flight) -> dict:
     world = flight.world
     names = [u.name for u in world.uavs]
@@ -24,6 +33,7 @@ def summarize(flight: Flight) -> dict:
             per_contacts[c.b_index] += 1
     reached = ~np.isnan(flight.arrival_time)
     seps = flight.min_separation
+    makespan, flowtime = time_to_goal(flight.arrival_time)
     uavs = [{
         "name": name,
         "reached": bool(reached[i]),
@@ -41,10 +51,14 @@ def summarize(flight: Flight) -> dict:
         "sim_time_s": _num(flight.sim_time),
         "steps": flight.steps,
         "all_reached": bool(reached.all()),
+        "arrived": int(reached.sum()),
+        "makespan_s": _num(makespan),
+        "flowtime_s": _num(flowtime),
         "total_path_length_m": _num(flight.path_length.sum()),
         "min_separation_m": _num(np.nanmin(seps)) if np.isfinite(seps).any() else None,
         "collisions": len(flight.contacts),
         "threshold_m": _num(flight.threshold),
+        "threshold_reading": flight.threshold_reading,
         "threshold_violations": int(flight.threshold_violations.sum()),
         "out_of_region": len(flight.exits),
         "wall_seconds": _num(flight.wall_seconds),
@@ -71,8 +85,12 @@ def table(summary: dict) -> str:
         rows.append(f"{u['name']:<12} {('yes' if u['reached'] else 'NO'):>7} {fmt(u['time_to_goal_s'], '9.2f')} "
                     f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['collisions']:>8d} "
                     f"{u['threshold_violations']:>5d}")
-    rows.append(f"{'total':<12} {('all' if summary['all_reached'] else 'NOT all'):>7} {'':>9} "
+    rows.append(f"{'total':<12} {('all' if summary['all_reached'] else 'NOT all'):>7} "
+                f"{fmt(summary['makespan_s'], '9.2f')} "
                 f"{fmt(summary['total_path_length_m'], '9.2f')} {fmt(summary['min_separation_m'], '10.2f')} "
                 f"{summary['collisions']:>8d} {summary['threshold_violations']:>5d}   "
-                f"out of region: {summary['out_of_region']}; tau = {fmt(summary['threshold_m'], '.2f')} m")
+                f"out of region: {summary['out_of_region']}; tau = {fmt(summary['threshold_m'], '.2f')} m "
+                f"({summary['threshold_reading']})")
+    rows.append(f"{'':<12} makespan (last arrival) {fmt(summary['makespan_s'], '.2f')} s, flowtime (sum of arrival "
+                f"times) {fmt(summary['flowtime_s'], '.2f')} s; {summary['arrived']}/{len(summary['uavs'])} arrived")
     return "\n".join(rows)

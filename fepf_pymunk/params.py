@@ -4,6 +4,8 @@
 [fepf]
 genome = [2.0, 8.0, ...]     # the 25 genes P(1)..P(25) of Table III
 threshold = "tau1"           # "tau1", "tau2" or metres; the safety threshold tau
+repulsive_max = 4.0          # optional: FIS-2's output universe top (default 1.5, the paper design)
+monotone_rules = true        # optional: Table II is monotone (checked; default false)
 
 [uncertainty]                # optional: the inputs of Eqs. (8)-(9)
 max_radius_m = 0.6
@@ -24,13 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk.errors import InputError
-from fepf_pymunk.genome import GenomeError, check_genome
+from fepf_pymunk.genome import REPULSIVE_MAX, Design, GenomeError, check_genome, is_monotone
 from fepf_pymunk.schema import Table, check_number, read_toml
 from fepf_pymunk.thresholds import Uncertainty
 
 HANDSET_PARAMS = Path(__file__).with_name("data") / "fepf-default.toml"   # the hand-set genome
 TUNED_DIR = Path(__file__).resolve().parents[1] / "tuning" / "results"   # the GA's shipped files
-SHIPPED = {"fepf1": TUNED_DIR / "fepf1.toml", "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS}
+SHIPPED = {"fepf1": TUNED_DIR / "fepf1.toml", "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS,
+           # the models of the paper design (genome.DESIGNS["paper"]), trained on seven worlds, 2026-12-14
+           "fepf1-paper": TUNED_DIR / "paper-design" / "fepf1.toml",
+           "fepf2-paper": TUNED_DIR / "paper-design" / "fepf2.toml"}
 DEFAULT_PARAMS = SHIPPED["fepf1"]   # plain `fepf` flies FEPF1
 
 
@@ -42,6 +47,7 @@ class FepfParams:
     uncertainty: Uncertainty
     provenance: dict
     source: str = "<memory>"
+    design: Design = Design()         # how the genome decodes (genome.Design)
 
 
 def load_params(path: str | Path | None = None) -> FepfParams:
@@ -64,7 +70,18 @@ def parse_params(data: dict, source: str) -> FepfParams:
     threshold = fepf.raw("threshold", "tau1")
     if not isinstance(threshold, str):
         threshold = check_number(threshold, source, "fepf.threshold", positive=True)
+    repulsive_max = fepf.number("repulsive_max", REPULSIVE_MAX, positive=True)
+    monotone = fepf.raw("monotone_rules", False)
+    if not isinstance(monotone, bool):
+        raise fepf.error("monotone_rules", f"must be true or false, got {monotone!r}")
     fepf.finish()
+    try:
+        design = Design(repulsive_max, monotone)
+    except ValueError as exc:
+        raise InputError(source, "fepf.repulsive_max", str(exc)) from None
+    if monotone and not is_monotone(genome):
+        raise InputError(source, "fepf.genome", "monotone_rules is true but Table II (P20-P25) is not monotone: a "
+                                                "closer or more head-on cell has a weaker term")
 
     unc = Uncertainty()
     if top.has("uncertainty"):
@@ -91,11 +108,11 @@ def parse_params(data: dict, source: str) -> FepfParams:
                 raise p.error(key, "must be a string, number, boolean or array")
             provenance[key] = value
     top.finish()
-    return FepfParams(genome, threshold, threshold_m, unc, provenance, source)
+    return FepfParams(genome, threshold, threshold_m, unc, provenance, source, design)
 
 
 def format_params(genome: np.ndarray, threshold: str | float, provenance: dict,
-                  uncertainty: Uncertainty | None = None) -> str:
+                  uncertainty: Uncertainty | None = None, design: Design = Design()) -> str:
     """A parameter file's text (the inverse of ``parse_params``)."""
     check_genome(genome)
     def value(v):
@@ -110,6 +127,9 @@ def format_params(genome: np.ndarray, threshold: str | float, provenance: dict,
     genes = ", ".join(repr(float(x)) if i < 11 else str(int(x)) for i, x in enumerate(genome))
     lines.append(f"genome = [{genes}]")
     lines.append(f"threshold = {value(threshold)}   # tau1, tau2 or metres")
+    if design != Design():
+        lines.append(f"repulsive_max = {design.repulsive_max!r}   # FIS-2's output universe top (genome.Design)")
+        lines.append(f"monotone_rules = {value(design.monotone_rules)}   # Table II monotone (genome.Design)")
     if uncertainty is not None:
         lines += ["", "[uncertainty]", f"max_radius_m = {uncertainty.max_radius_m!r}",
                   f"modelling = {uncertainty.modelling!r}", f"environmental = {uncertainty.environmental!r}"]

@@ -36,9 +36,10 @@ def _draw_partition(ax, p: Partition, x_max: float | None = None) -> None:
     ax.legend(loc="center right", fontsize=8, framealpha=0.9)
 
 
-def plot_memberships(genome, path, title: str = "FEPF membership functions") -> None:
+def plot_memberships(genome, path, title: str = "FEPF membership functions", repulsive_max: float | None = None) -> None:
     """The figure the paper's Fig. 3 would be: all six variables of both systems."""
-    fis1, fis2 = attractive_fis(genome), repulsive_fis(genome)
+    fis1 = attractive_fis(genome)
+    fis2 = repulsive_fis(genome) if repulsive_max is None else repulsive_fis(genome, repulsive_max)
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), constrained_layout=True)
     goal, vel = fis1.inputs
     dist, ang = fis2.inputs

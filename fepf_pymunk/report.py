@@ -4,6 +4,11 @@ Ratios follow Eq. (11): total path length of a controller over EPF's on the same
 over the cases where both brought every UAV home (a failed flight has no comparable
 length). The average ratio difference (Fig. 15) is the mean of (1 - ratio); positive
 means shorter than EPF.
+
+Statistics (``pair_statistics``): for every pair of compared controllers, over the cases
+that *every* compared controller finished (all UAVs home), the per-case ratio's mean and
+median and a paired Wilcoxon signed-rank test (scipy.stats.wilcoxon, two-sided) of the
+two controllers' values; for path length and for makespan (the last arrival).
 """
 
 from __future__ import annotations
@@ -16,6 +21,37 @@ import numpy as np
 from fepf_pymunk import atomic
 
 REFERENCE = "epf"
+METRICS = {"total_path_length_m": "total path length", "makespan_s": "makespan"}
+
+
+def finished_by_all(rows: list[dict], controllers: list[str]) -> set[tuple[int, int]]:
+    """The (UAVs, case) pairs every one of ``controllers`` flew with every UAV arriving."""
+    done: dict[tuple[int, int], set] = defaultdict(set)
+    for r in rows:
+        if r["controller"] in controllers and r["all_arrived"]:
+            done[(r["uavs"], r["case"])].add(r["controller"])
+    return {k for k, v in done.items() if v >= set(controllers)}
+
+
+def pair_statistics(rows: list[dict], a: str, b: str, metric: str, cases: set[tuple[int, int]],
+                    uavs: int | None = None) -> dict:
+    """a / b on ``metric`` over ``cases`` (optionally one UAV count): n, mean and median of
+    the per-case ratio, how often each is smaller, and the Wilcoxon signed-rank p-value of
+    the paired values (NaN when every pair is equal or there are none)."""
+    from scipy.stats import wilcoxon
+    by = {(r["controller"], r["uavs"], r["case"]): r for r in rows}
+    keys = [k for k in sorted(k for k in cases if uavs is None or k[0] == uavs)
+            if by.get((a, *k), {}).get(metric) is not None and by.get((b, *k), {}).get(metric) is not None]
+    x = np.array([by[(a, *k)][metric] for k in keys], dtype=float)
+    y = np.array([by[(b, *k)][metric] for k in keys], dtype=float)
+    out = {"n": len(x), "mean_ratio": float("nan"), "median_ratio": float("nan"), "a_smaller": int((x < y).sum()),
+           "b_smaller": int((x > y).sum()), "p_value": float("nan")}
+    if len(x):
+        ratio = x / y
+        out["mean_ratio"], out["median_ratio"] = float(ratio.mean()), float(np.median(ratio))
+        if (x != y).any():
+            out["p_value"] = float(wilcoxon(x, y).pvalue)
+    return out
 
 
 def ratios(rows: list[dict], controller: str, reference: str = REFERENCE) -> dict[int, list[tuple[int, float]]]:
@@ -118,20 +154,45 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                   + " |",
                   "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_reached'] else 'NO'}, {s['collisions']}"
                                                             for s in shapes.values()) + " |", ""]
-    lines += ["## Mean total path length at 4 and 8 UAVs (like Table VI)", "",
-              "| UAVs | " + " | ".join(controllers) + " |", "|---|" + "---|" * len(controllers)]
-    for n in (4, 8):
-        if n in counts:
-            cells = []
+    finished = finished_by_all(rows, controllers)
+    lines += ["## Mean total path length and makespan (like Table VI)", "",
+              f"Over the {len(finished)} cases that every compared controller finished (every UAV home); cases "
+              "where some controller left a UAV out are in *Contacts and arrivals* below.", "",
+              "| UAVs | cases | " + " | ".join(f"{c} path [m]" for c in controllers) + " | "
+              + " | ".join(f"{c} makespan [s]" for c in controllers) + " |",
+              "|---|---|" + "---|" * (2 * len(controllers))]
+    for n in counts:
+        keys = {k for k in finished if k[0] == n}
+        cells = []
+        for metric in METRICS:
             for c in controllers:
-                rs = [r["total_path_length_m"] for r in rows if r["controller"] == c and r["uavs"] == n]
-                cells.append(f"{np.mean(rs):.2f}" if rs else "-")
-            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+                vs = [r[metric] for r in rows if r["controller"] == c and (r["uavs"], r["case"]) in keys
+                      and r.get(metric) is not None]
+                cells.append(f"{np.mean(vs):.2f}" if vs else "-")
+        lines.append(f"| {n} | {len(keys)} | " + " | ".join(cells) + " |")
     lines.append("")
+    pairs = [(a, b) for i, a in enumerate(controllers) for b in controllers[i + 1:]]
+    pairs = [(a, b) if b == REFERENCE or a != REFERENCE else (b, a) for a, b in pairs]
+    if pairs:
+        lines += ["## Paired statistics", "",
+                  "Per case, the first controller's value over the second's, over the cases every compared "
+                  "controller finished; p: two-sided Wilcoxon signed-rank test of the paired values "
+                  "(scipy.stats.wilcoxon).", ""]
+        for metric, label in METRICS.items():
+            lines += [f"### {label}", "", "| pair | UAVs | cases | mean ratio | median ratio | first smaller | "
+                      "second smaller | p |", "|---|---|---|---|---|---|---|---|"]
+            for a, b in pairs:
+                for n in [*counts, None]:
+                    st = pair_statistics(rows, a, b, metric, finished, n)
+                    if st["n"]:
+                        lines.append(f"| {a}/{b} | {'all' if n is None else n} | {st['n']} | {st['mean_ratio']:.5f} | "
+                                     f"{st['median_ratio']:.5f} | {st['a_smaller']} | {st['b_smaller']} | "
+                                     f"{st['p_value']:.3g} |")
+            lines.append("")
     others = [c for c in controllers if c != REFERENCE]
     if REFERENCE in controllers and others:
         lines += ["## Path length ratio against EPF (Eq. 11; Figs. 13-16)", "",
-                  "Over the cases where both controllers brought every UAV home.", "",
+                  "Over the cases where both controllers brought every UAV home (the paper's pairing).", "",
                   "| controller | UAVs | cases compared | mean ratio | mean (1 - ratio) | shorter than EPF | "
                   "longer than EPF |", "|---|---|---|---|---|---|---|"]
         for c in others:

@@ -27,6 +27,7 @@ from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.kernel import _hull_surface
 from fepf_pymunk.geometry import norm2
+from fepf_pymunk.thresholds import THRESHOLD_READING, THRESHOLD_READINGS
 from fepf_pymunk.world import WorldSpec
 
 NEAREST_CANDIDATES = 6  # centres each UAV is checked against before any fallback (reference)
@@ -133,6 +134,26 @@ def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndar
             t, i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
             best[t, i] = np.minimum(best[t, i], _nearest_obstacle_gap(positions[t, i], radii[i], obstacles))
     return np.maximum(best, 0.0)
+
+
+def centre_distances(positions: np.ndarray, active: np.ndarray, world: WorldSpec) -> np.ndarray:
+    """The threshold's distance under the centre reading, densely: per flying UAV the
+    smallest centre-to-centre distance to another flying UAV or centre-to-surface distance
+    to an obstacle (+inf for a UAV not flying). (N,) from positions (N, 2)."""
+    idx = np.flatnonzero(active)
+    out = np.full(len(positions), np.inf)
+    if len(idx):
+        q = positions[idx]
+        best = np.full(len(idx), np.inf)
+        if len(idx) > 1:
+            d = np.hypot(q[:, None, 0] - q[None, :, 0], q[:, None, 1] - q[None, :, 1])
+            np.fill_diagonal(d, np.inf)
+            best = d.min(axis=1)
+        if len(world.obstacle_set):
+            surf, _ = world.obstacle_set.surface(q, hull=False)
+            best = np.minimum(best, surf.min(axis=1))
+        out[idx] = best
+    return out
 
 
 def threshold_entries(sep: np.ndarray, active: np.ndarray, threshold: float) -> np.ndarray:
@@ -350,12 +371,17 @@ def _exact_gap(pos, a, n_fly, radii, r_max, kind, circles, outlines, bound, grid
 
 
 @njit(cache=True, _nrt=False)
-def _measure(pos, flew, first, lazy, radii, r_max, threshold, reach, free, kind, circles, outlines, bound, grid,
-             start, items, seen, gaps, flying_idx, cell_of, ustart, uitems, ugeom, prev, cached, cached_drift, drift,
-             lower, min_sep, entries, below_state, dense_pairs):
+def _measure(pos, flew, first, lazy, radii, r_max, threshold, centre, zero_radii, reach, free, kind, circles, outlines,
+             bound, grid, start, items, seen, gaps, flying_idx, cell_of, ustart, uitems, ugeom, prev, cached,
+             cached_drift, drift, lower, min_sep, entries, below_state, dense_pairs):
     """One state into the running metrics; returns the state's smallest gap (+inf: nobody flew).
     ``free[i]`` tells whether flying UAV i's gap is at least ``reach`` (the physics'
     contact reach: it cannot touch anything in the next control period).
+
+    The threshold bounds the gap (``centre`` off) or, with ``centre`` on, the distance
+    from the UAV's centre to another UAV's centre or to an obstacle's surface: at least
+    the gap plus the UAV's radius, so only a UAV whose gap is below threshold - radius
+    has its centre distances measured (the same search with every radius 0).
 
     A UAV's exact gap is computed only when it could matter: gaps are 1-Lipschitz in every
     position, so a UAV's gap now is at least its last exact gap minus twice the largest
@@ -382,7 +408,7 @@ def _measure(pos, flew, first, lazy, radii, r_max, threshold, reach, free, kind,
     dense_uavs = n_fly * n_fly <= dense_pairs
     dense_obstacles = n_fly * bound.shape[0] <= dense_pairs
     grid_built = False
-    stamp0 = seen[bound.shape[0]] * n + 1
+    stamp0 = seen[bound.shape[0]] * 2 * n + 1  # n stamps for the gaps, n for the centre distances
     smallest = np.inf
     pending = 0
     for pass_ in range(2):  # 1: the UAVs whose bound is below what matters; 2: below the smallest
@@ -393,7 +419,7 @@ def _measure(pos, flew, first, lazy, radii, r_max, threshold, reach, free, kind,
                     low = cached[i] - 2.0 * (now - cached_drift[i])
                     low -= 1e-9 * (1.0 + abs(low))
                     lower[i] = low
-                    if low >= max(max(min_sep[i], threshold), reach):
+                    if low >= max(max(min_sep[i], threshold - radii[i] if centre else threshold), reach):
                         free[i] = True
                         pending += 1
                         continue
@@ -418,9 +444,17 @@ def _measure(pos, flew, first, lazy, radii, r_max, threshold, reach, free, kind,
         if g != g:  # not computed: surely at least the threshold and the minimum so far
             below_state[i] = 0
             continue
+        if centre:
+            below = False
+            if g < threshold - radii[i]:
+                c = _exact_gap(pos, a, n_fly, zero_radii, 0.0, kind, circles, outlines, bound, grid, start, items,
+                               seen, stamp0 + n + i, flying_idx, cell_of, ustart, uitems, ugeom, dense_uavs,
+                               dense_obstacles)
+                below = c < threshold
+        else:
+            below = g < threshold
         g = max(g, 0.0)
         min_sep[i] = min(min_sep[i], g)
-        below = g < threshold
         if first:
             entries[i] += below
         elif below and not below_state[i]:
@@ -470,7 +504,7 @@ def _obstacle_grid(world: WorldSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray
 # starts with a header: where each packed array begins (floats, then ints; the next one's
 # start is its end), then the dimensions, flags and the state counter.
 (F_RADII, F_CIRCLES, F_OUTLINES, F_BOUND, F_GRID, F_GAPS, F_MIN, F_LOG, F_SCALARS, F_UGEOM, F_PREV, F_CACHED,
- F_CACHED_DRIFT, F_DRIFT, F_LOWER, F_END) = range(16)
+ F_CACHED_DRIFT, F_DRIFT, F_LOWER, F_ZERO, F_END) = range(17)
 I_KIND, I_START, I_ITEMS, I_SEEN, I_FLYING, I_CELL, I_USTART, I_UITEMS, I_ENTRIES, I_BELOW, I_END = range(11)
 H_FLOATS = 0                      # header: float offsets (F_END + 1 of them)
 H_INTS = H_FLOATS + F_END + 1     # int offsets (I_END + 1)
@@ -479,7 +513,7 @@ H_EDGES = H_N + 1                 # edges of the padded outlines
 H_STEP = H_N + 2                  # states measured so far
 H_LAZY = H_N + 3                  # 1: exact gaps only where they can matter (see _measure)
 HEADER = H_N + 4
-S_R_MAX, S_THRESHOLD, S_REACH = range(3)   # the scalars
+S_R_MAX, S_THRESHOLD, S_REACH, S_CENTRE = range(4)   # the scalars (S_CENTRE: 1.0 for the centre reading)
 
 
 def _pack(parts: list[np.ndarray], dtype, base: int = 0) -> tuple[np.ndarray, list[int]]:
@@ -506,7 +540,8 @@ def meter_step(pos, flew, free, f, ints):
         raise ValueError("meter_step: one row per UAV, and no more states than the meter was built for")
     log[step] = _measure(
         pos, flew, step == 0, ints[H_LAZY] == 1, f[fo[F_RADII]:fo[F_RADII + 1]], scalars[S_R_MAX],
-        scalars[S_THRESHOLD], scalars[S_REACH], free, ints[io[I_KIND]:io[I_KIND + 1]].reshape((m, 2)), circles,
+        scalars[S_THRESHOLD], scalars[S_CENTRE] == 1.0, f[fo[F_ZERO]:fo[F_ZERO + 1]], scalars[S_REACH], free,
+        ints[io[I_KIND]:io[I_KIND + 1]].reshape((m, 2)), circles,
         outlines, bound,
         f[fo[F_GRID]:fo[F_GRID + 1]], ints[io[I_START]:io[I_START + 1]], ints[io[I_ITEMS]:io[I_ITEMS + 1]],
         ints[io[I_SEEN]:io[I_SEEN + 1]], f[fo[F_GAPS]:fo[F_GAPS + 1]], ints[io[I_FLYING]:io[I_FLYING + 1]],
@@ -530,7 +565,10 @@ class SeparationMeter:
     takes.
     """
 
-    def __init__(self, world: WorldSpec, threshold: float, max_states: int, lazy: bool = True, reach: float = 0.0):
+    def __init__(self, world: WorldSpec, threshold: float, max_states: int, lazy: bool = True, reach: float = 0.0,
+                 reading: str = THRESHOLD_READING):
+        if reading not in THRESHOLD_READINGS:
+            raise ValueError(f"threshold reading must be one of {', '.join(THRESHOLD_READINGS)}, got {reading!r}")
         obstacles = world.obstacle_set
         n, m = len(world.uavs), len(obstacles)
         radii = np.array([u.radius for u in world.uavs], dtype=float)
@@ -544,8 +582,9 @@ class SeparationMeter:
         bound = np.concatenate([obstacles.bound_center.reshape(-1, 2), obstacles.bound_radius.reshape(-1, 1)], axis=1)
         grid, start, items = _obstacle_grid(world)
         float_parts = [radii, circles, packed_outlines, bound, grid, np.zeros(n), np.full(n, np.inf),
-                       np.full(max_states, np.inf), np.array([radii.max(), float(threshold), float(reach)]), np.zeros(5),
-                       np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(n)]
+                       np.full(max_states, np.inf),
+                       np.array([radii.max(), float(threshold), float(reach), float(reading == "centre")]), np.zeros(5),
+                       np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(n), np.zeros(n)]
         int_parts = [kind, start, items, np.zeros(m + 1), np.zeros(n), np.zeros(n),
                      np.zeros(UAV_CELLS_PER_UAV * n + 2), np.zeros(n), np.zeros(n), np.zeros(n)]
         self.floats, f_off = _pack(float_parts, float)

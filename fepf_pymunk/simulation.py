@@ -18,7 +18,7 @@ from numba import njit
 from fepf_pymunk.controllers.base import Controller, Observation
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.separation import SeparationMeter, meter_step
-from fepf_pymunk.thresholds import Uncertainty
+from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
 
 
@@ -56,6 +56,7 @@ class Flight:
     steps: int
     wall_seconds: float
     threshold: float = 0.0     # tau [m]
+    threshold_reading: str = THRESHOLD_READING  # the distance tau bounds: "centre" or "surface"
     threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
     gave_up: bool = False      # ended early by give_up_after
     seed: int | None = None
@@ -67,6 +68,16 @@ class Flight:
     @property
     def sim_time(self) -> float:
         return float(self.times[-1])
+
+    def observation(self, k: int) -> Observation:
+        """What every UAV knew at recorded state ``k`` (the loop's observation then)."""
+        world = self.world
+        n = len(world.uavs)
+        return Observation(time=float(self.times[k]), dt=world.dt, positions=self.positions[k],
+                           velocities=self.velocities[k], radii=np.array([u.radius for u in world.uavs]),
+                           speeds=np.array([u.speed for u in world.uavs]), masses=np.full(n, UAV_MASS_KG),
+                           goals=np.array([u.goal for u in world.uavs], dtype=float), active=self.active[k],
+                           obstacles=world.obstacle_set, size=world.size)
 
     def sample_at(self, t: float) -> int:
         """Index of the last recorded state at or before time ``t`` [s] (never past the end)."""
@@ -140,11 +151,13 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
 
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
-        give_up_after: float | None = None, record_every: int = 1) -> Flight:
+        give_up_after: float | None = None, record_every: int = 1,
+        threshold_reading: str = THRESHOLD_READING) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
-    default the controller's own, else tau1 of the paper's uncertainties.
+    default the controller's own, else tau1 of the paper's uncertainties;
+    ``threshold_reading`` what distance it bounds (thresholds.THRESHOLD_READINGS).
     ``give_up_after`` [s]: end the flight early when every flying UAV is either stuck (it
     has not come ``PROGRESS_M`` closer to its goal than ever before for that long:
     circling, trapped) or can no longer arrive in time even flying straight at its speed
@@ -193,7 +206,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     n_recorded = 1
 
     reach = getattr(air, "reach", 0.0)  # the engine's contact reach: who it need not step
-    meter = SeparationMeter(world, threshold, max_steps + 1, reach=reach)
+    meter = SeparationMeter(world, threshold, max_steps + 1, reach=reach, reading=threshold_reading)
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
     book = np.zeros(6 * n + 6)   # after_step's packed arrays, viewed here by name
@@ -268,5 +281,6 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed,
                   clock={"observe": t_observe, "controller": t_controller, "physics": t_physics},
-                  threshold=float(threshold), threshold_violations=meter.entries.astype(int), gave_up=gave_up,
+                  threshold=float(threshold), threshold_reading=threshold_reading,
+                  threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded])

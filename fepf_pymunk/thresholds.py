@@ -5,6 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 MAX_UAV_RADIUS_M = 0.6           # [m] the paper's largest UAV
+# What distance a threshold bounds (docs/safety.md, "The threshold's distance"):
+# "centre": a UAV's centre to another UAV's centre, or to an obstacle's surface -- the
+#   scale of Eq. (8), which inflates 2 x the largest radius, the centre distance at which
+#   two UAVs touch (the paper: "the physical collision occurs at 1.2 m");
+# "surface": the gap between the UAV's disc and the other disc or obstacle (the reading
+#   used before 2026-12-16, stricter by the radii).
+THRESHOLD_READINGS = ("centre", "surface")
+THRESHOLD_READING = "centre"
 MODELLING_UNCERTAINTY = 2.0 / 3.0  # in (0, 1]
 ENVIRONMENTAL_UNCERTAINTY = 1.0    # in (0, 1]
 

@@ -86,3 +86,25 @@ def test_compare_command_line(tmp_path):
     assert "Various shapes world" in report and "like Table VI" in report
     bad = run_cli("compare", "--controllers", "epf,warp", "--out", tmp_path / "d")
     assert bad.returncode == 2 and "unknown controller 'warp'" in bad.stderr
+
+
+def test_contacts_command_classifies_every_contact(tmp_path):
+    """`contacts` re-flies a comparison's flights with contacts: one row per contact, with
+    the geometry for any controller and the rules and magnitudes for a fuzzy one."""
+    import csv as csv_module
+    out = tmp_path / "cmp"
+    run_compare(["direct", "fepf1-paper"], [8], 3, 5, out, SerialMap(), progress=False)
+    rows = read_rows(out / "cases.csv")
+    expected = sum(r["contacts"] for r in rows)
+    assert sum(r["contacts"] for r in rows if r["controller"] == "direct") > 0
+    proc = run_cli("contacts", out, "--controllers", "direct,fepf1-paper", "--workers", "1", "--out",
+                   tmp_path / "contacts.csv")
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "contacts.csv", newline="") as f:
+        found = list(csv_module.DictReader(f))
+    assert len(found) == expected
+    for r in found:
+        assert r["kind"] in ("UAV-UAV", "UAV-obstacle") and 0 <= float(r["approach_deg"]) <= 180
+        assert (r["top_rule"] != "") == (r["controller"] == "fepf1-paper")
+    proc = run_cli("contacts", tmp_path / "nowhere", "--out", tmp_path / "x.csv")
+    assert proc.returncode == 2 and "cases.csv" in proc.stderr and "Traceback" not in proc.stderr

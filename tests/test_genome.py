@@ -83,3 +83,65 @@ def test_clip_to_bounds():
     assert (g == UPPER).all()
     g = clip_to_bounds(np.full(25, 2.4))
     assert (g[IS_INTEGER] == 2).all()
+
+
+def _table_ii(g):
+    from fepf_pymunk.genome import TABLE_II
+    return np.array([[g[TABLE_II[i][j] - 1] for j in range(3)] for i in range(2)] + [[1, 1, 1]])
+
+
+def _monotone(table):
+    """Closer rows and more head-on columns never weaker."""
+    return bool((np.diff(table, axis=0) <= 0).all() and (np.diff(table, axis=1) <= 0).all())
+
+
+def test_monotone_repair_is_the_smallest_monotone_table_at_least_as_strong():
+    from fepf_pymunk.genome import is_monotone, monotone_repulsion
+    rng = np.random.default_rng(13)
+    for _ in range(500):
+        g = LOWER + (UPPER - LOWER) * rng.uniform(size=25)
+        g[IS_INTEGER] = rng.integers(1, 4, IS_INTEGER.sum())
+        r = monotone_repulsion(g)
+        before, after = _table_ii(g), _table_ii(r)
+        assert _monotone(after) and is_monotone(r)
+        assert (after >= before).all()                     # it only raises pushes
+        assert np.array_equal(monotone_repulsion(r), r)    # idempotent
+        assert np.array_equal(np.delete(r, np.arange(19, 25)), np.delete(g, np.arange(19, 25)))  # Table II only
+        if _monotone(before):
+            assert np.array_equal(r, g)
+        # smallest: lowering any raised cell by one breaks monotonicity or goes below the input
+        for i in range(2):
+            for j in range(3):
+                if after[i, j] > before[i, j]:
+                    lower = after.copy()
+                    lower[i, j] -= 1
+                    assert not _monotone(lower)
+
+
+def test_monotonicity_holds_after_crossover_and_mutation():
+    """The GA's operators keep a monotone design's genomes monotone (repair after each)."""
+    from fepf_pymunk.genome import DESIGNS, is_monotone
+    from tuning.ga import GASettings, next_generation, random_genome, repair_for
+    rng = np.random.default_rng(2)
+    repair = repair_for(DESIGNS["safe"])
+    pop = np.array([repair(random_genome(rng)) for _ in range(16)])
+    raw = 0
+    for _ in range(30):
+        pop = next_generation(pop, rng.random(16), GASettings(mutation=0.5), rng, repair)
+        assert all(is_monotone(g) for g in pop)
+        raw += sum(not is_monotone(g) for g in next_generation(pop, rng.random(16), GASettings(mutation=0.5), rng))
+    assert raw > 50  # without the repair the same operators do break it
+    g = pop[0]
+    assert repair_for(DESIGNS["paper"])(g) is g
+
+
+def test_design_scales_the_push_and_is_checked():
+    from fepf_pymunk.genome import DESIGNS, Design
+    paper, safe = repulsive_fis(DEFAULT_GENOME), repulsive_fis(DEFAULT_GENOME, DESIGNS["safe"].repulsive_max)
+    assert paper.output.hi == 1.5 and safe.output.hi == 4.0
+    # the strongest push grows with the universe: dead ahead and close
+    assert safe(np.array([0.0]), np.array([0.0]))[0] > 2 * paper(np.array([0.0]), np.array([0.0]))[0]
+    assert_valid(safe)
+    for bad in (0.5, float("nan"), -1.0):
+        with pytest.raises(ValueError):
+            Design(bad)

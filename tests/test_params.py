@@ -73,3 +73,21 @@ def test_bad_params_through_the_command_line(tmp_path):
     assert proc.stderr.strip() == f"{path}: {BAD[2][1]}"
     proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "fepf", "--params", tmp_path / "none.toml")
     assert proc.returncode == 2 and proc.stderr.strip() == f"{tmp_path / 'none.toml'}: file not found"
+
+
+def test_design_fields_round_trip_and_monotone_is_checked(tmp_path):
+    import numpy as np
+
+    from fepf_pymunk.genome import DEFAULT_GENOME, Design
+    from fepf_pymunk.params import format_params, load_params
+    path = tmp_path / "safe.toml"
+    path.write_text(format_params(DEFAULT_GENOME, "tau1", {"method": "test"}, design=Design(4.0, True)))
+    p = load_params(path)
+    assert p.design == Design(4.0, True) and np.array_equal(p.genome, DEFAULT_GENOME)
+    assert load_params("tuning/results/paper-design/fepf1.toml").design == Design()  # absent: the paper design
+    g = DEFAULT_GENOME.copy()
+    g[19] = 1  # Close & Small -> Zero while Close & Medium is Large: not monotone
+    path.write_text(format_params(g, "tau1", {}, design=Design(4.0, False)).replace(
+        "monotone_rules = false", "monotone_rules = true"))
+    proc = run_cli("run", "worlds/head-on.toml", "--controller", "fepf", "--params", path)
+    assert proc.returncode == 2 and "fepf.genome" in proc.stderr and "monotone" in proc.stderr

@@ -8,7 +8,8 @@ import pytest
 
 from conftest import WORLDS, world_text
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.separation import SeparationMeter, separation_history, separations, threshold_entries
+from fepf_pymunk.separation import (SeparationMeter, centre_distances, separation_history, separations,
+                                    threshold_entries)
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
 
@@ -135,7 +136,7 @@ def test_streamed_metrics_equal_step_by_step(case):
         "ring24-direct": (random_world(24, 10, seed=3), "direct", 4.0),      # past the dense sizes: grids
         "ring6-direct-tau120": (random_world(6, 4, seed=2), "direct", 120.0),  # most start inside tau
     }[case]
-    flight = fly(world, make_controller(controller, world), threshold=tau)
+    flight = fly(world, make_controller(controller, world), threshold=tau, threshold_reading="surface")
     # the definition, densely, state by state: bit for bit
     min_sep, log, entries = _step_by_step(flight, world, tau, lambda p, r, a, w: dense_gaps(w, p, a))
     assert flight.min_separation.tobytes() == min_sep.tobytes()
@@ -180,3 +181,25 @@ def test_ring_cells_cover_each_ring_once():
                 assert max(abs(c % nx - cx), abs(c // nx - cy)) == ring
             seen += inside
         assert sorted(seen) == list(range(nx * ny))
+
+
+@pytest.mark.parametrize("case", ["crossing4-direct", "ring24-direct", "ring6-direct-tau120"])
+def test_centre_reading_counts_entries_of_centre_distances(case):
+    """Under the centre reading (the default) a UAV is inside tau when its centre is
+    nearer than tau to another UAV's centre or an obstacle's surface."""
+    world, controller, tau = {
+        "crossing4-direct": (load_world(WORLDS.parent / "tests" / "worlds" / "crossing4.toml"), "direct", 2.0),
+        "ring24-direct": (random_world(24, 10, seed=3), "direct", 4.0),
+        "ring6-direct-tau120": (random_world(6, 4, seed=2), "direct", 120.0),
+    }[case]
+    centre = fly(world, make_controller(controller, world), threshold=tau)
+    surface = fly(world, make_controller(controller, world), threshold=tau, threshold_reading="surface")
+    assert centre.threshold_reading == "centre" and centre.positions.tobytes() == surface.positions.tobytes()
+    flying = np.vstack([centre.active[:1], centre.active[:-1]])
+    dist = np.array([centre_distances(centre.positions[t], flying[t], world) for t in range(len(centre.times))])
+    assert centre.threshold_violations.tolist() == threshold_entries(dist, flying, tau).tolist()
+    gaps = np.array([dense_gaps(world, centre.positions[t], flying[t]) for t in range(len(centre.times))])
+    inside_centre, inside_surface = dist < tau, gaps < tau
+    assert not (inside_centre & ~inside_surface).any()  # the looser reading: inside it is inside the gap's
+    assert inside_centre.sum() < inside_surface.sum()
+    assert centre.min_separation.tobytes() == surface.min_separation.tobytes()  # gaps are gaps

@@ -87,12 +87,12 @@ def test_same_result_whatever_the_executor(serial_run):
 def test_failing_evaluation_is_penalised_not_fatal(monkeypatch):
     real = fitness_module.score_flight
 
-    def flaky(world, genome, threshold_m, penalties):
+    def flaky(world, genome, threshold_m, penalties, *design_and_time):
         if genome[0] > 35.0:
             raise RuntimeError("simulated failure")
         if genome[1] > 40.0:
             return fitness_module.Score(float("nan"), float("nan"))
-        return real(world, genome, threshold_m, penalties)
+        return real(world, genome, threshold_m, penalties, *design_and_time)
     monkeypatch.setattr(fitness_module, "score_flight", flaky)
     worlds = [load_world(TINY)]
     state = run(worlds, 2.0, 3, GASettings(population=6, generations=2), mapper=SerialMap())
@@ -167,3 +167,44 @@ def test_dask_local_cluster_gives_the_same_result(serial_run):
     from tuning.executors import DaskMap
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
+
+
+def test_ga_renders_what_it_scores_and_a_resume_does_not_render_again(tmp_path):
+    """--video: the final best genome on every training and validation world; --video-every
+    N: the best of every N-th generation, named by generation and world; rendered through
+    the GA's map; a resumed run skips what it has written."""
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
+    videos = tmp_path / "videos"
+    out = tmp_path / "safe.toml"
+    validate = ROOT / "tests" / "worlds" / "crossing4.toml"
+    cmd = ga_command(out, "--generations", "3", "--design", "safe", "--validate", validate, "--video", videos,
+                     "--video-every", "2")
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in videos.iterdir())
+    assert names == ["final-crossing4.mp4", "final-ga-tiny.mp4", "gen000-crossing4.mp4", "gen000-ga-tiny.mp4",
+                     "gen002-crossing4.mp4", "gen002-ga-tiny.mp4"]
+    assert all((videos / n).stat().st_size > 5_000 for n in names)
+    stamps = {n: (videos / n).stat().st_mtime_ns for n in names}
+    again = subprocess.run(cmd + ["--resume"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert {n: (videos / n).stat().st_mtime_ns for n in names} == stamps  # nothing rendered twice
+    params = load_params(out)
+    assert params.design.repulsive_max == 4.0 and params.design.monotone_rules
+    assert params.provenance["time_weight"] == 1.0 and params.provenance["validation_worlds"] == [str(validate)]
+    with open(out.with_suffix(".log.csv")) as f:
+        log = list(csv.DictReader(f))
+    assert {"best_makespan", "best_flowtime", "val_fitness", "val_makespan"} <= set(log[0])
+
+
+def test_time_weight_prices_a_slow_flight():
+    """A UAV that dawdles pays v t - L on top of its path."""
+    world = load_world(TINY)
+    from fepf_pymunk.genome import DEFAULT_GENOME
+    plain = score_flight(world, DEFAULT_GENOME, 2.0, Penalties())
+    timed = score_flight(world, DEFAULT_GENOME, 2.0, Penalties(), time_weight=1.0)
+    assert plain.time_loss == timed.time_loss > 0
+    assert np.isclose(timed.fitness - plain.fitness, timed.time_loss)
+    speeds = np.array([u.speed for u in world.uavs])
+    assert timed.makespan > 0 and timed.flowtime >= timed.makespan
+    assert timed.time_loss < (speeds * timed.makespan).sum()

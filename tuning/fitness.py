@@ -4,6 +4,13 @@ Each penalty is a whole number of *bounds*, B = sum over UAVs of speed x max_tim
 farthest any flight of that world can go. With every factor at least 1, any penalised
 flight scores at least B, and no clean flight can score more than B: every penalised run
 is worse than every clean one.
+
+The time term (not in the paper; ``time_weight``, 0 by default = Eq. 10): the paper's
+fitness counts path length only, so nothing stops a tuned model from dawdling. With
+``time_weight`` w, F adds w x sum over arrived UAVs of (v_i t_i - L_i) [m]: the distance
+UAV i would have flown at its speed limit v_i in its time to goal t_i, minus its path
+L_i: 0 for a UAV that flies its path at full speed, more the slower it flies. With w = 1
+a clean flight's F is sum v_i t_i, its flowtime weighted by the speeds, in metres.
 """
 
 from __future__ import annotations
@@ -15,6 +22,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from fepf_pymunk.controllers.fepf import Fepf
+from fepf_pymunk.genome import Design
+from fepf_pymunk.metrics import time_to_goal
 from fepf_pymunk.params import FepfParams
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.thresholds import Uncertainty
@@ -49,6 +58,9 @@ def bound(world: WorldSpec) -> float:
 
 @dataclass(frozen=True)
 class Score:
+    """One genome on one world, or summed over several (makespan and flowtime: sums over
+    worlds, NaN if some world left a UAV out)."""
+
     fitness: float
     path_length: float
     uav_contacts: int = 0
@@ -57,34 +69,54 @@ class Score:
     threshold_violations: int = 0
     not_arrived: int = 0
     error: str = ""
+    time_loss: float = 0.0     # [m] sum over arrived UAVs of v_i t_i - L_i
+    makespan: float = 0.0      # [s]
+    flowtime: float = 0.0      # [s]
+
+    def __add__(self, other: "Score") -> "Score":
+        return Score(*(a + b for a, b in zip(
+            (self.fitness, self.path_length, self.uav_contacts, self.obstacle_contacts, self.exits,
+             self.threshold_violations, self.not_arrived),
+            (other.fitness, other.path_length, other.uav_contacts, other.obstacle_contacts, other.exits,
+             other.threshold_violations, other.not_arrived))), "",
+            self.time_loss + other.time_loss, self.makespan + other.makespan, self.flowtime + other.flowtime)
+
+    @property
+    def clean(self) -> bool:
+        return not (self.uav_contacts or self.obstacle_contacts or self.exits or self.threshold_violations
+                    or self.not_arrived or self.error)
 
 
-def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penalties: Penalties) -> Score:
-    params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {})
+def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penalties: Penalties,
+                 design: Design = Design(), time_weight: float = 0.0) -> Score:
+    params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
     flight = fly(world, Fepf.build(world, params), threshold=threshold_m, give_up_after=GIVE_UP_AFTER_S)
     uav = sum(1 for c in flight.contacts if c.b_index >= 0)
     obstacle = len(flight.contacts) - uav
     exits = len(flight.exits)
     violations = int(flight.threshold_violations.sum())
-    missing = int(np.isnan(flight.arrival_time).sum())
+    arrived = np.isfinite(flight.arrival_time)
+    missing = int((~arrived).sum())
     path = float(flight.path_length.sum())
+    speeds = np.array([u.speed for u in world.uavs])
+    time_loss = float((speeds[arrived] * flight.arrival_time[arrived] - flight.path_length[arrived]).sum())
+    makespan, flowtime = time_to_goal(flight.arrival_time)
     rho = bound(world) * (penalties.uav_contact * uav + penalties.obstacle_contact * obstacle
                           + penalties.out_of_region * exits + penalties.threshold * violations
                           + penalties.not_arrived * missing)
-    return Score(path + rho, path, uav, obstacle, exits, violations, missing)
+    return Score(path + time_weight * time_loss + rho, path, uav, obstacle, exits, violations, missing,
+                 time_loss=time_loss, makespan=makespan, flowtime=flowtime)
 
 
 def evaluate(task: tuple) -> Score:
-    """One individual on every training world, summed; never raises (a failure is scored)."""
-    genome, worlds, threshold_m, penalties = task
+    """One individual on every world of the task, summed; never raises (a failure is scored).
+    ``task``: (genome, worlds, threshold_m, penalties[, design, time_weight])."""
+    genome, worlds, threshold_m, penalties, *rest = task
+    design, time_weight = (rest + [Design(), 0.0][len(rest):]) if len(rest) < 2 else rest
     total = Score(0.0, 0.0)
     try:
         for world in worlds:
-            s = score_flight(world, genome, threshold_m, penalties)
-            total = Score(total.fitness + s.fitness, total.path_length + s.path_length,
-                          total.uav_contacts + s.uav_contacts, total.obstacle_contacts + s.obstacle_contacts,
-                          total.exits + s.exits, total.threshold_violations + s.threshold_violations,
-                          total.not_arrived + s.not_arrived)
+            total = total + score_flight(world, genome, threshold_m, penalties, design, time_weight)
         if not math.isfinite(total.fitness):
             raise FloatingPointError(f"fitness is {total.fitness}")
         return total

@@ -27,7 +27,7 @@ import numpy as np
 
 from fepf_pymunk import __version__, atomic
 from fepf_pymunk.errors import InputError, guarded
-from fepf_pymunk.genome import IS_INTEGER, LOWER, N_GENES, UPPER, check_genome
+from fepf_pymunk.genome import DESIGNS, IS_INTEGER, LOWER, N_GENES, UPPER, Design, check_genome, monotone_repulsion
 from fepf_pymunk.params import format_params, load_params
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.thresholds import Uncertainty
@@ -96,7 +96,14 @@ def mutate(g: np.ndarray, p: float, rng: np.random.Generator) -> np.ndarray:
     return g
 
 
-def next_generation(pop: np.ndarray, fitness: np.ndarray, s: GASettings, rng: np.random.Generator) -> np.ndarray:
+def _same(g: np.ndarray) -> np.ndarray:
+    return g
+
+
+def next_generation(pop: np.ndarray, fitness: np.ndarray, s: GASettings, rng: np.random.Generator,
+                    repair=_same) -> np.ndarray:
+    """Elite, then children by tournament, crossover and mutation; ``repair`` maps every
+    child into the design's genome space (``monotone_repulsion`` for monotone rules)."""
     order = np.argsort(fitness, kind="stable")
     children = [pop[i].copy() for i in order[:s.elite]]
     while len(children) < s.population:
@@ -106,8 +113,13 @@ def next_generation(pop: np.ndarray, fitness: np.ndarray, s: GASettings, rng: np
             a, b = single_point(a, b, rng)
         for child in (a, b):
             if len(children) < s.population:
-                children.append(mutate(child, s.mutation, rng))
+                children.append(repair(mutate(child, s.mutation, rng)))
     return np.array(children)
+
+
+def repair_for(design: Design):
+    """The operators' repair for a design: monotone Table II, or none."""
+    return monotone_repulsion if design.monotone_rules else _same
 
 
 # --- the run ---------------------------------------------------------------------------
@@ -124,6 +136,9 @@ class RunState:
     stall: int = 0
     cache: dict = field(default_factory=dict)   # genome bytes (hex) -> fitness: evaluations are pure
     errors: list = field(default_factory=list)
+    scores: dict = field(default_factory=dict)  # genome key -> its Score (as a dict), for the logbook
+    validation: dict = field(default_factory=dict)  # genome key -> its Score on the validation worlds
+    rendered: list = field(default_factory=list)    # video batches written ("final", or generation numbers)
 
     def to_json(self, identity: dict) -> str:
         return json.dumps({"identity": identity, "generation": self.generation,
@@ -131,7 +146,8 @@ class RunState:
                            "rng_state": self.rng_state, "logbook": self.logbook,
                            "best_genome": None if self.best_genome is None else self.best_genome.tolist(),
                            "best_fitness": self.best_fitness, "best_score": self.best_score, "stall": self.stall,
-                           "cache": self.cache, "errors": self.errors})
+                           "cache": self.cache, "errors": self.errors, "scores": self.scores,
+                           "validation": self.validation, "rendered": self.rendered})
 
     @classmethod
     def from_json(cls, text: str) -> tuple["RunState", dict]:
@@ -139,7 +155,8 @@ class RunState:
         state = cls(d["generation"], np.array(d["population"], dtype=float), np.array(d["fitness"], dtype=float),
                     d["rng_state"], d["logbook"],
                     None if d["best_genome"] is None else np.array(d["best_genome"], dtype=float),
-                    d["best_fitness"], d["best_score"], d["stall"], d["cache"], d["errors"])
+                    d["best_fitness"], d["best_score"], d["stall"], d["cache"], d["errors"], d.get("scores", {}),
+                    d.get("validation", {}), d.get("rendered", []))
         return state, d["identity"]
 
 
@@ -147,12 +164,57 @@ def _key(genome: np.ndarray) -> str:
     return np.asarray(genome, dtype=np.float64).tobytes().hex()
 
 
+@dataclass(frozen=True)
+class Videos:
+    """What the GA renders (offscreen, through its map): the final best genome on every
+    training and validation world, and with ``every`` N the best of every N-th generation.
+    Files: ``folder/final-WORLD.mp4`` and ``folder/gen003-WORLD.mp4``."""
+
+    folder: Path
+    every: int = 0
+    width: int = 640
+    speedup: float = 6.0
+
+
+def render_task(task: tuple) -> str:
+    """Fly one genome on one world and write its MP4 (runs in a worker)."""
+    genome, design, threshold_m, world_path, out, width, speedup = task
+    from fepf_pymunk.controllers.fepf import Fepf
+    from fepf_pymunk.params import FepfParams
+    from fepf_pymunk.render.video import VideoSettings, render_video
+    from fepf_pymunk.simulation import fly
+    world = load_world(world_path)
+    params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
+    controller = Fepf.build(world, params)
+    flight = fly(world, controller, threshold=threshold_m)
+    render_video(flight, out, VideoSettings(width=width, speedup=speedup, progress=False), controller=controller)
+    return str(out)
+
+
+def _render(videos: Videos | None, batch, genome, world_paths, design, threshold_m, mapper, state) -> None:
+    if videos is None or batch in state.rendered:
+        return  # a resumed run does not render a batch twice
+    prefix = "final" if batch == "final" else f"gen{batch:03d}"
+    videos.folder.mkdir(parents=True, exist_ok=True)
+    tasks = [(genome, design, threshold_m, str(w), videos.folder / f"{prefix}-{Path(w).stem}.mp4", videos.width,
+              videos.speedup) for w in world_paths]
+    mapper(render_task, tasks)
+    state.rendered.append(batch)
+
+
 def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings(),
         penalties: Penalties = Penalties(), mapper=None, checkpoint: Path | None = None,
-        resume: bool = False, identity: dict | None = None, include=(), progress: bool = False) -> RunState:
-    """Run the GA (or continue it from ``checkpoint`` with ``resume``); returns the final state."""
+        resume: bool = False, identity: dict | None = None, include=(), progress: bool = False,
+        design: Design = Design(), time_weight: float = 0.0, validation=(), videos: Videos | None = None,
+        world_paths=(), validation_paths=()) -> RunState:
+    """Run the GA (or continue it from ``checkpoint`` with ``resume``); returns the final state.
+
+    ``validation`` worlds are never used to select: the best genome of each generation is
+    flown on them for the logbook. ``videos`` renders what the GA scores (``Videos``), from
+    the world files ``world_paths`` and ``validation_paths``."""
     identity = identity or {}
     mapper = mapper or make_map(1)
+    repair = repair_for(design)
     state = None
     if resume and checkpoint is not None and checkpoint.exists():
         state, saved = RunState.from_json(checkpoint.read_text())
@@ -164,25 +226,29 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         rng.bit_generator.state = state.rng_state
     else:
         rng = np.random.default_rng(seed)
-        pop = np.array([random_genome(rng) for _ in range(settings.population)])
+        pop = np.array([repair(random_genome(rng)) for _ in range(settings.population)])
         for k, g in enumerate(include[:settings.population]):
-            pop[k] = check_genome(g)
+            pop[k] = repair(check_genome(g))
+    every_world = [*world_paths, *validation_paths]
     bar = Progress(settings.generations, "GA", enabled=progress)
     while True:
         if state is not None:  # a generation has been evaluated: stop, or breed the next one
             if state.generation + 1 >= settings.generations or state.stall >= settings.stall:
                 break
-            pop = next_generation(state.population, state.fitness, settings, rng)
+            pop = next_generation(state.population, state.fitness, settings, rng, repair)
         t0 = time.perf_counter()
         keys = [_key(g) for g in pop]
         cache = state.cache if state is not None else {}
         todo = [i for i, k in enumerate(keys) if k not in cache]
         todo_unique = list(dict.fromkeys(keys[i] for i in todo))
         genome_of = {keys[i]: pop[i] for i in todo}
-        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties) for k in todo_unique])
+        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties, design, time_weight)
+                                   for k in todo_unique])
         errors = state.errors if state is not None else []
+        details = state.scores if state is not None else {}
         for k, score in zip(todo_unique, scores):
             cache[k] = score.fitness
+            details[k] = asdict(score)
             if score.error:
                 errors.append({"genome": genome_of[k].tolist(), "error": score.error})
         fitness = np.array([cache[k] for k in keys])
@@ -191,9 +257,11 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         row = {"generation": generation, "best": float(fitness.min()), "mean": float(fitness.mean()),
                "worst": float(fitness.max()), "evaluations": len(todo_unique),
                "seconds": round(time.perf_counter() - t0, 3)}
+        best = details.get(keys[best_i], {})
+        row.update({f"best_{k}": best.get(k) for k in LOG_SCORE_FIELDS})
         if state is None:
             state = RunState(generation, pop, fitness, {}, [row], pop[best_i].copy(), float(fitness[best_i]),
-                             {}, 0, cache, errors)
+                             {}, 0, cache, errors, details)
             improved = True
         else:
             improved = fitness[best_i] < state.best_fitness
@@ -202,15 +270,29 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
             state.stall = 0 if improved else state.stall + 1
         if improved:
             state.best_genome, state.best_fitness = pop[best_i].copy(), float(fitness[best_i])
-            by_key = dict(zip(todo_unique, scores))
-            if keys[best_i] in by_key:
-                state.best_score = asdict(by_key[keys[best_i]])
+            state.best_score = details.get(keys[best_i], {})
+        if validation:
+            if keys[best_i] not in state.validation:
+                state.validation[keys[best_i]] = asdict(mapper(evaluate, [(pop[best_i], validation, threshold_m,
+                                                                           penalties, design, time_weight)])[0])
+            v = state.validation[keys[best_i]]
+            row.update({f"val_{k}": v.get(k) for k in ("fitness", *LOG_SCORE_FIELDS)})
         state.rng_state = rng.bit_generator.state
+        if videos is not None and videos.every and generation % videos.every == 0:
+            _render(videos, generation, pop[best_i], every_world, design, threshold_m, mapper, state)
         if checkpoint is not None:
             atomic.write_text(checkpoint, state.to_json(identity))
         bar.update(generation + 1, f"best {state.best_fitness:.1f} mean {row['mean']:.3g}")
     bar.close()
+    if videos is not None:
+        _render(videos, "final", state.best_genome, every_world, design, threshold_m, mapper, state)
+        if checkpoint is not None:
+            atomic.write_text(checkpoint, state.to_json(identity))
     return state
+
+
+LOG_SCORE_FIELDS = ("path_length", "time_loss", "makespan", "flowtime", "uav_contacts", "obstacle_contacts",
+                    "threshold_violations", "not_arrived")
 
 
 # --- command line ----------------------------------------------------------------------
@@ -218,6 +300,8 @@ def _parser() -> argparse.ArgumentParser:
     d = GASettings()
     p = argparse.ArgumentParser(prog="python -m tuning.ga", description="Tune the FEPF genome with a GA (Table IV).")
     p.add_argument("--world", action="append", required=True, help="training world (repeat to train on several)")
+    p.add_argument("--validate", action="append", default=[], metavar="WORLD",
+                   help="validation world (repeat): the best of each generation is flown on it, never selected by it")
     p.add_argument("--threshold", default="tau1", help="tau1, tau2 or metres (default tau1)")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of cores)")
@@ -227,6 +311,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--include", action="append", default=[], metavar="PARAMS",
                    help="put this parameter file's genome into the initial population")
+    p.add_argument("--design", choices=sorted(DESIGNS), default="paper",
+                   help="paper: the paper's reading (m_r up to 1.5, free rules, path-only fitness); safe: m_r up to "
+                        "4, monotone Table II, time-weight 1 (docs/safety.md). Default paper")
+    p.add_argument("--repulsive-max", type=float, help="override the design's m_r universe top")
+    p.add_argument("--monotone-rules", choices=("on", "off"), help="override the design's rule constraint")
+    p.add_argument("--time-weight", type=float, help="the fitness's time term (default: 0 paper, 1 safe)")
+    p.add_argument("--video", type=Path, metavar="DIR", help="write MP4s of the final best genome on every world")
+    p.add_argument("--video-every", type=int, default=0, metavar="N",
+                   help="with --video, also the best of every N-th generation")
     for name, help_ in (("population", "population size"), ("tournament", "tournament size"),
                         ("generations", "most generations, the initial one included"),
                         ("stall", "stop after this many generations without a better best")):
@@ -242,6 +335,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+DESIGN_TIME_WEIGHT = {"paper": 0.0, "safe": 1.0}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     return guarded(lambda: _main(args), "interrupted: resume with --resume")
@@ -252,6 +348,7 @@ def _main(args) -> int:
     if out.suffix != ".toml":
         raise InputError(args.out, "--out", "the parameter file must be named *.toml")
     worlds = [load_world(w) for w in args.world]
+    validation = [load_world(w) for w in args.validate]
     unc = Uncertainty()
     try:
         threshold = args.threshold if args.threshold in ("tau1", "tau2") else float(args.threshold)
@@ -259,6 +356,17 @@ def _main(args) -> int:
     except ValueError:
         raise InputError(args.out, "--threshold", f"must be tau1, tau2 or a positive number of metres, "
                                                   f"got {args.threshold!r}") from None
+    base = DESIGNS[args.design]
+    try:
+        design = Design(base.repulsive_max if args.repulsive_max is None else args.repulsive_max,
+                        base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on")
+    except ValueError as exc:
+        raise InputError(args.out, "--repulsive-max", str(exc)) from None
+    time_weight = DESIGN_TIME_WEIGHT[args.design] if args.time_weight is None else args.time_weight
+    if not (math.isfinite(time_weight) and time_weight >= 0):
+        raise InputError(args.out, "--time-weight", f"must be a number >= 0, got {time_weight}")
+    if args.video_every < 0 or (args.video_every and args.video is None):
+        raise InputError(args.out, "--video-every", "needs --video DIR and a number of generations >= 1")
     try:
         settings = GASettings(args.population, args.tournament, args.crossover, args.mutation, args.elitism,
                               args.generations, args.stall)
@@ -271,24 +379,33 @@ def _main(args) -> int:
     checkpoint = args.checkpoint or out.with_suffix(".checkpoint.json")
     identity = {"worlds": [str(w) for w in args.world], "threshold": args.threshold, "seed": args.seed,
                 "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
+    if design != Design() or time_weight or args.validate:  # runs of the paper design keep their old identity
+        identity.update({"design": asdict(design), "time_weight": time_weight, "validate": list(args.validate)})
+    videos = Videos(args.video, args.video_every) if args.video is not None else None
     try:
         mapper = make_map(args.workers, args.dask_scheduler)
     except (RuntimeError, OSError) as exc:
         raise InputError(args.dask_scheduler or "--workers", "--dask-scheduler", str(exc)) from None
     try:
         state = run(worlds, threshold_m, args.seed, settings, penalties, mapper, checkpoint, args.resume,
-                    identity, include, progress=not args.quiet)
+                    identity, include, progress=not args.quiet, design=design, time_weight=time_weight,
+                    validation=validation, videos=videos, world_paths=args.world, validation_paths=args.validate)
     finally:
         mapper.close()
     log_csv, plot = out.with_suffix(".log.csv"), out.with_suffix(".convergence.png")
     write_csv(state.logbook, log_csv)
-    plot_convergence(state.logbook, plot, f"GA on {', '.join(Path(w).stem for w in args.world)}, "
-                                          f"threshold {args.threshold}, seed {args.seed}")
+    plot_convergence(state.logbook, plot, f"GA on {len(args.world)} worlds, threshold {args.threshold}, "
+                                          f"seed {args.seed}, design {args.design}")
     provenance = {
         "method": "genetic algorithm (python -m tuning.ga)",
         "worlds": [str(w) for w in args.world],
+        "validation_worlds": list(args.validate),
         "threshold": args.threshold,
         "seed": args.seed,
+        "design": args.design,
+        "repulsive_max": design.repulsive_max,
+        "monotone_rules": design.monotone_rules,
+        "time_weight": time_weight,
         "included": list(args.include),  # genomes put into generation 0
         "generations": state.generation + 1,
         "stopped": "stall" if state.stall >= settings.stall else "generations",
@@ -303,7 +420,10 @@ def _main(args) -> int:
         "date": _dt.date.today().isoformat(),
         "version": __version__,
     }
-    atomic.write_text(out, format_params(state.best_genome, threshold, provenance))
+    if len(state.errors) >= provenance["evaluations"]:
+        raise InputError(args.out, "--world", f"every one of the {provenance['evaluations']} evaluations failed "
+                                              f"(first: {state.errors[0]['error']}); no parameter file written")
+    atomic.write_text(out, format_params(state.best_genome, threshold, provenance, design=design))
     print(f"best fitness {state.best_fitness:.2f} after {state.generation + 1} generations "
           f"({provenance['evaluations']} evaluations); wrote {out}, {log_csv}, {plot}")
     return 0

@@ -8,21 +8,33 @@ import io
 from fepf_pymunk import atomic
 
 COLUMNS = ("generation", "best", "mean", "worst", "evaluations", "seconds")
+# the generation's best genome, on the training worlds (best_*) and the validation worlds (val_*)
+SCORE_COLUMNS = ("path_length", "time_loss", "makespan", "flowtime", "uav_contacts", "obstacle_contacts",
+                 "threshold_violations", "not_arrived")
+INT_COLUMNS = {"generation", "evaluations"} | {f"{p}_{k}" for p in ("best", "val") for k in SCORE_COLUMNS
+                                                if k.endswith(("contacts", "violations", "arrived"))}
 
 
 def write_csv(rows: list[dict], path) -> None:
+    """The logbook; the columns of the best and validation scores appear when rows have them."""
+    extra = [f"best_{k}" for k in SCORE_COLUMNS] if any("best_path_length" in r for r in rows) else []
+    extra += [f"val_{k}" for k in ("fitness", *SCORE_COLUMNS)] if any("val_fitness" in r for r in rows) else []
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS + tuple(extra), lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: (repr(row[k]) if isinstance(row[k], float) else row[k]) for k in COLUMNS})
+        writer.writerow({k: (repr(row.get(k)) if isinstance(row.get(k), float) else row.get(k))
+                         for k in COLUMNS + tuple(extra)})
     atomic.write_text(path, buf.getvalue())
 
 
 def read_csv(path) -> list[dict]:
+    def cast(k, v):
+        if v in ("", "None"):
+            return None
+        return int(v) if k in INT_COLUMNS else float(v)
     with open(path, newline="") as f:
-        return [{k: (int(v) if k in ("generation", "evaluations") else float(v)) for k, v in row.items()}
-                for row in csv.DictReader(f)]
+        return [{k: cast(k, v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def plot_convergence(rows: list[dict], path, title: str) -> None:

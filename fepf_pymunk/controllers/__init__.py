@@ -50,6 +50,8 @@ CONTROLLERS: dict[str, Factory] = {
     "fepf1": _fepf("fepf1"),
     "fepf2": _fepf("fepf2"),
     "fepf-handset": _fepf("fepf-handset"),
+    "fepf1-paper": _fepf("fepf1-paper"),
+    "fepf2-paper": _fepf("fepf2-paper"),
     "orca": _orca,
 }
 

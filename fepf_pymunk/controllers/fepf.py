@@ -45,7 +45,8 @@ class Fepf:
               symmetric_blocking: bool = True) -> "Fepf":
         tau = params.threshold_m
         pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
-        fis1, fis2, reach = attractive_fis(params.genome), repulsive_fis(params.genome), influence_range(params.genome)
+        fis1, reach = attractive_fis(params.genome), influence_range(params.genome)
+        fis2 = repulsive_fis(params.genome, params.design.repulsive_max)
         kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius,
                                   capacity=len(world.uavs))
         return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)

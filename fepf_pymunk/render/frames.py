@@ -16,7 +16,6 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
 from fepf_pymunk.controllers.base import Observation  # noqa: E402
-from fepf_pymunk.physics import UAV_MASS_KG  # noqa: E402
 from fepf_pymunk.render.viewport import Viewport  # noqa: E402
 from fepf_pymunk.simulation import Flight  # noqa: E402
 
@@ -110,12 +109,7 @@ class Scene:
 
     # ---- per-step queries (cached: several frames share a control step) ---------
     def observation(self, k: int) -> Observation:
-        f, world = self.flight, self.flight.world
-        n = len(world.uavs)
-        return Observation(time=float(f.times[k]), dt=world.dt, positions=f.positions[k], velocities=f.velocities[k],
-                           radii=np.array([u.radius for u in world.uavs]), speeds=np.array([u.speed for u in world.uavs]),
-                           masses=np.full(n, UAV_MASS_KG), goals=np.array([u.goal for u in world.uavs], float),
-                           active=f.active[k], obstacles=world.obstacle_set, size=world.size)
+        return self.flight.observation(k)
 
     def merged_ellipses(self, k: int) -> list:
         """Outlines of the blocking ellipses some UAV steers by at step k."""
@@ -225,7 +219,7 @@ def _rule_panel(scene: Scene, surf: pygame.Surface, expl: dict) -> None:
              f"VELDIFF {expl['VELDIFF']:.2f} m/s -> m_a {expl['m_a']:.2f}", None)]
     rows += [(text.replace("the attractive magnitude", "m_a"), s) for text, s in expl["attractive_rules"] if s > 0]
     if expl["obstacles"]:
-        top = max(expl["obstacles"], key=lambda o: o["m_r"])
+        top = max(expl["obstacles"], key=lambda o: (o["m_r"], -o["OBSDIST"]))  # ties: the nearest
         rows.append((f"{top['obstacle']}: OBSDIST {top['OBSDIST']:.1f} m, "
                      f"ANGDIFF {math.degrees(top['ANGDIFF']):.0f} deg -> m_r {top['m_r']:.2f}", None))
         rows += [(text.replace("the repulsive magnitude", "m_r"), s) for text, s in top["rules"] if s > 0]

@@ -93,3 +93,24 @@ def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings()
             writer.close()
     progress.close()
     return len(times)
+
+
+def render_snapshot(flight: Flight, path, t: float, settings: VideoSettings = VideoSettings(), controller=None,
+                    zoom_m: float | None = None) -> None:
+    """One frame of the video at time ``t`` [s] as a PNG; ``zoom_m``: a square view that
+    many metres either side of the followed UAV (or of the region's centre)."""
+    import pygame
+
+    names = [u.name for u in flight.world.uavs]
+    follow = names.index(settings.follow) if settings.follow is not None else None
+    if zoom_m is None:
+        viewport = Viewport.fit(flight.world.size, settings.width)
+    else:
+        k = flight.sample_at(t)
+        centre = flight.positions[k, follow] if follow is not None else np.asarray(flight.world.size) / 2
+        viewport = Viewport.around(centre, zoom_m, settings.width)
+    scene = frames.Scene(flight, viewport, controller=controller, follow=follow)
+    surf = pygame.Surface(viewport.pixels)
+    frames.draw_frame(scene, surf, float(t))
+    with atomic.atomic_path(path) as tmp:
+        pygame.image.save(surf, str(tmp), "png")

@@ -11,9 +11,16 @@ MARGIN_PX = 12  # [px] border around the region
 
 @dataclass(frozen=True)
 class Viewport:
-    world_size: tuple[float, float]  # [m]
+    world_size: tuple[float, float]  # [m] the extent shown
     pixels: tuple[int, int]          # frame width, height [px], both even
     margin: int = MARGIN_PX
+    origin: tuple[float, float] = (0.0, 0.0)  # [m] the world point at the view's lower-left corner
+
+    @classmethod
+    def around(cls, centre, half_width: float, width: int) -> "Viewport":
+        """A square view ``2 half_width`` metres across, centred on ``centre`` [m]."""
+        v = cls.fit((2 * half_width, 2 * half_width), width)
+        return cls(v.world_size, v.pixels, v.margin, (float(centre[0]) - half_width, float(centre[1]) - half_width))
 
     @classmethod
     def fit(cls, world_size: tuple[float, float], width: int) -> "Viewport":
@@ -34,7 +41,8 @@ class Viewport:
         """World points (..., 2) [m] -> pixel coordinates (..., 2) [px]."""
         xy = np.asarray(xy, dtype=float)
         s = self.scale
-        return np.stack([self.margin + xy[..., 0] * s, self.pixels[1] - self.margin - xy[..., 1] * s], axis=-1)
+        x, y = xy[..., 0] - self.origin[0], xy[..., 1] - self.origin[1]
+        return np.stack([self.margin + x * s, self.pixels[1] - self.margin - y * s], axis=-1)
 
     def length(self, metres: float) -> float:
         return metres * self.scale

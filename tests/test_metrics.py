@@ -1,0 +1,62 @@
+"""The summary's time to goal: makespan and flowtime, against a world computed by hand."""
+
+import numpy as np
+
+from conftest import world_text
+from fepf_pymunk.metrics import summarize, time_to_goal
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+A = 1.0   # [m/s^2] the push of the hand-computed world (it stays below its speed limit)
+D = 20.0  # [m] UAV "b" starts this far from its goal (tolerance 1 m)
+
+
+class _Push:
+    """A constant force straight at each goal from rest (a: 0 N, stays inside tolerance)."""
+    name = "push"
+
+    def __call__(self, obs):
+        d = obs.goals - obs.positions
+        return d / np.linalg.norm(d, axis=1)[:, None] * A
+
+
+def _hand_arrival(dt: float, substeps: int) -> float:
+    """b's arrival by hand: from rest under A, substep m (of h = dt / substeps) moves it
+    v_{m-1} h = (m - 1) A h^2, so after k control steps it has flown A h^2 (kS - 1) kS / 2;
+    it arrives at the first control step that brings it within 1 m of its goal."""
+    h = dt / substeps
+    k = 1
+    while A * h * h * (k * substeps - 1) * k * substeps / 2 < D - 1.0:
+        k += 1
+    return k * dt
+
+
+def test_makespan_and_flowtime_of_a_world_computed_by_hand(write_world):
+    uavs = """
+    [[uav]]
+    name = "a"
+    start = [100.0, 100.0]
+    goal = [100.5, 100.0]
+    radius = 0.3
+    speed = 7.5
+    [[uav]]
+    name = "b"
+    start = [100.0, 200.0]
+    goal = [120.0, 200.0]
+    radius = 0.3
+    speed = 7.5
+    """
+    world = load_world(write_world(world_text(uavs, max_time=30.0)))
+    flight = fly(world, _Push())
+    t_a, t_b = 0.05, _hand_arrival(world.dt, 4)  # a is inside its tolerance: it arrives after one step
+    assert np.isclose(t_b, 6.2)  # ~ sqrt(2 x 19 / 1) = 6.16 s, on the 0.05 s grid, at 6.2 m/s < 7.5
+    assert flight.arrival_time.tolist() == [t_a, t_b]
+    s = summarize(flight)
+    assert s["makespan_s"] == round(t_b, 3) and s["flowtime_s"] == round(t_a + t_b, 3) and s["arrived"] == 2
+    assert [u["time_to_goal_s"] for u in s["uavs"]] == [t_a, t_b]
+
+
+def test_no_makespan_unless_every_uav_arrived():
+    assert time_to_goal(np.array([3.0, np.nan])) == (float("nan"), float("nan")) or \
+        all(np.isnan(time_to_goal(np.array([3.0, np.nan]))))
+    assert time_to_goal(np.array([3.0, 5.0])) == (5.0, 8.0)
