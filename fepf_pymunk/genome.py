@@ -71,10 +71,14 @@ class Design:
     ATTRACTIVE_MAX = 1.25) keeps closing unless m_r > sqrt(2) m_a: above 1.77, beyond the
     paper design's 1.5. The safe design's 4.0 leaves room for the push to win twice over.
     The Medium peak's range (REPULSIVE_MID_RANGE) scales with it.
-    ``monotone_rules``: the GA keeps Table II monotone (``monotone_repulsion``)."""
+    ``monotone_rules``: the GA keeps Table II monotone (``monotone_repulsion``).
+    ``goal_fade``: a static obstacle pushes less the more surely the straight line to the
+    UAV's goal keeps the threshold from it (controllers.fields.goal_fade: how, and why GNRON
+    needs it)."""
 
     repulsive_max: float = REPULSIVE_MAX
     monotone_rules: bool = False
+    goal_fade: bool = False
 
     def __post_init__(self):
         if not (math.isfinite(self.repulsive_max) and self.repulsive_max > REPULSIVE_MID_RANGE[1]):
@@ -82,7 +86,7 @@ class Design:
                              f"got {self.repulsive_max}")
 
 
-DESIGNS = {"paper": Design(), "safe": Design(SAFE_REPULSIVE_MAX, True)}
+DESIGNS = {"paper": Design(), "safe": Design(SAFE_REPULSIVE_MAX, True, True)}
 
 # Table II's free cells as (row, column): rows OBSDIST Close, Medium (Far is fixed Zero),
 # columns ANGDIFF Small, Medium, Large; the gene of cell (i, j) is TABLE_II[i][j]

@@ -6,6 +6,7 @@ genome = [2.0, 8.0, ...]     # the 25 genes P(1)..P(25) of Table III
 threshold = "tau1"           # "tau1", "tau2" or metres; the safety threshold tau
 repulsive_max = 4.0          # optional: FIS-2's output universe top (default 1.5, the paper design)
 monotone_rules = true        # optional: Table II is monotone (checked; default false)
+goal_fade = true             # optional: obstacles farther than the goal push less (default false)
 
 [uncertainty]                # optional: the inputs of Eqs. (8)-(9)
 max_radius_m = 0.6
@@ -74,9 +75,12 @@ def parse_params(data: dict, source: str) -> FepfParams:
     monotone = fepf.raw("monotone_rules", False)
     if not isinstance(monotone, bool):
         raise fepf.error("monotone_rules", f"must be true or false, got {monotone!r}")
+    fade = fepf.raw("goal_fade", False)
+    if not isinstance(fade, bool):
+        raise fepf.error("goal_fade", f"must be true or false, got {fade!r}")
     fepf.finish()
     try:
-        design = Design(repulsive_max, monotone)
+        design = Design(repulsive_max, monotone, fade)
     except ValueError as exc:
         raise InputError(source, "fepf.repulsive_max", str(exc)) from None
     if monotone and not is_monotone(genome):
@@ -130,6 +134,7 @@ def format_params(genome: np.ndarray, threshold: str | float, provenance: dict,
     if design != Design():
         lines.append(f"repulsive_max = {design.repulsive_max!r}   # FIS-2's output universe top (genome.Design)")
         lines.append(f"monotone_rules = {value(design.monotone_rules)}   # Table II monotone (genome.Design)")
+        lines.append(f"goal_fade = {value(design.goal_fade)}   # obstacles beyond the goal push less (genome.Design)")
     if uncertainty is not None:
         lines += ["", "[uncertainty]", f"max_radius_m = {uncertainty.max_radius_m!r}",
                   f"modelling = {uncertainty.modelling!r}", f"environmental = {uncertainty.environmental!r}"]

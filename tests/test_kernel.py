@@ -359,3 +359,50 @@ def test_non_finite_velocities_give_the_references_forces(libm_reference):
             got, want = controller(obs), controller.reference(obs)
             a = obs.active
             assert got[a].tobytes() == want[a].tobytes(), (bad, active, got[0], want[0])
+
+
+@pytest.mark.parametrize("path", ["worlds/training.toml", "worlds/training-faces.toml", "worlds/u-building.toml",
+                                  "tests/worlds/gnron.toml", "tests/worlds/symmetric.toml"])
+def test_safe_design_compiled_is_the_reference_bit_for_bit(libm_reference, path):
+    """The safe design (m_r up to 4, monotone rules, the goal fade on static obstacles and
+    merged ellipses) in both implementations."""
+    import tomllib
+
+    from fepf_pymunk.controllers.fepf import Fepf
+    from fepf_pymunk.genome import DESIGNS, monotone_repulsion
+    from fepf_pymunk.params import format_params, load_params, parse_params
+    world = load_world(path)
+    base = load_params("tuning/results/paper-design/fepf1.toml")
+    params = parse_params(tomllib.loads(format_params(monotone_repulsion(base.genome), "tau1", {},
+                                                      design=DESIGNS["safe"])), "safe")
+    rec = Recorder(Fepf.build(world, params))
+    fly(world, rec)
+    assert rec.rows > 100
+    assert rec.mismatches == 0, f"{rec.mismatches} of {rec.steps} steps differ (worst {rec.worst:g} N)"
+
+
+def test_goal_fade_by_hand(write_world):
+    """A circle of radius 5 at (100, 100); UAVs of radius 0.5. c = (d + d_goal - rho) / 2."""
+    from conftest import world_text
+    from fepf_pymunk.controllers.fields import KIND_MERGED, KIND_STATIC, Interactions, goal_fade
+    world = load_world(write_world(world_text(UAV_A, """
+    [[obstacle]]
+    circle = { center = [100.0, 100.0], radius = 5.0 }
+    """)))
+    # UAV 0 at (100, 85), goal (100, 92): d = 9.5, d_goal = 2.5, rho = 7: c = 2.5 -> fade 1 - 2.5 / tau
+    # UAV 1 at (100, 85), goal (100, 120), behind the circle: c = (9.5 + 14.5 - 35) / 2 < 0 -> 1
+    # UAV 2 at (90, 85), goal (110, 85) past it: d = sqrt(125) - 5.5, d_goal the same, rho = 20
+    p = np.array([[100.0, 85.0], [100.0, 85.0], [90.0, 85.0]])
+    goals = np.array([[100.0, 92.0], [100.0, 120.0], [110.0, 85.0]])
+    obs = Observation(time=0.0, dt=0.05, positions=p, velocities=np.zeros((3, 2)), radii=np.full(3, 0.5),
+                      speeds=np.full(3, 7.0), masses=np.ones(3), goals=goals, active=np.ones(3, bool),
+                      obstacles=world.obstacle_set, size=world.size)
+    d = np.array([9.5, 9.5, math.sqrt(125) - 5.5])
+    inter = Interactions(uav=np.array([0, 1, 2, 0, 2]), other=np.zeros(5, int),
+                         kind=np.array([KIND_STATIC, KIND_STATIC, KIND_STATIC, fields.KIND_UAV, KIND_MERGED]),
+                         clearance=np.concatenate([d, [1.0, 1.0]]), toward=np.zeros((5, 2)), angdiff=np.zeros(5),
+                         sign=np.ones(5))
+    c2 = (2 * (math.sqrt(125) - 5.5) - 20) / 2
+    assert c2 < 0  # the straight line passes through the circle: no fade
+    assert np.allclose(goal_fade(obs, inter, 4.0), [1 - 2.5 / 4, 1.0, 1.0, 1.0, 1.0])
+    assert np.allclose(goal_fade(obs, inter, 2.0)[0], 0.0)  # the line keeps tau = 2 m: no push at all

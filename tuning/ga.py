@@ -313,9 +313,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="put this parameter file's genome into the initial population")
     p.add_argument("--design", choices=sorted(DESIGNS), default="paper",
                    help="paper: the paper's reading (m_r up to 1.5, free rules, path-only fitness); safe: m_r up to "
-                        "4, monotone Table II, time-weight 1 (docs/safety.md). Default paper")
+                        "4, monotone Table II, goal fade, time-weight 1 (docs/safety.md). Default paper")
     p.add_argument("--repulsive-max", type=float, help="override the design's m_r universe top")
     p.add_argument("--monotone-rules", choices=("on", "off"), help="override the design's rule constraint")
+    p.add_argument("--goal-fade", choices=("on", "off"), help="override the design's goal fade")
     p.add_argument("--time-weight", type=float, help="the fitness's time term (default: 0 paper, 1 safe)")
     p.add_argument("--video", type=Path, metavar="DIR", help="write MP4s of the final best genome on every world")
     p.add_argument("--video-every", type=int, default=0, metavar="N",
@@ -359,7 +360,8 @@ def _main(args) -> int:
     base = DESIGNS[args.design]
     try:
         design = Design(base.repulsive_max if args.repulsive_max is None else args.repulsive_max,
-                        base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on")
+                        base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on",
+                        base.goal_fade if args.goal_fade is None else args.goal_fade == "on")
     except ValueError as exc:
         raise InputError(args.out, "--repulsive-max", str(exc)) from None
     time_weight = DESIGN_TIME_WEIGHT[args.design] if args.time_weight is None else args.time_weight
@@ -405,6 +407,7 @@ def _main(args) -> int:
         "design": args.design,
         "repulsive_max": design.repulsive_max,
         "monotone_rules": design.monotone_rules,
+        "goal_fade": design.goal_fade,
         "time_weight": time_weight,
         "included": list(args.include),  # genomes put into generation 0
         "generations": state.generation + 1,

@@ -13,7 +13,7 @@ import numpy as np
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
 from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
-                                            find_interactions, total_field)
+                                            find_interactions, goal_fade, total_field)
 from fepf_pymunk.controllers.kernel import KernelData, fepf_forces
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
@@ -48,7 +48,7 @@ class Fepf:
         fis1, reach = attractive_fis(params.genome), influence_range(params.genome)
         fis2 = repulsive_fis(params.genome, params.design.repulsive_max)
         kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius,
-                                  capacity=len(world.uavs))
+                                  capacity=len(world.uavs), goal_fade=params.design.goal_fade)
         return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)
 
     def interactions(self, obs: Observation) -> Interactions:
@@ -74,6 +74,8 @@ class Fepf:
         m_a = self.fis1(goal, vel)
         inter = self.interactions(obs)
         m_r = np.maximum(self.fis2(inter.clearance, inter.angdiff), 0.0)
+        if self.params is not None and self.params.design.goal_fade:
+            m_r = m_r * goal_fade(obs, inter, self.threshold)
         return field_to_force(obs, total_field(obs, m_a, inter, m_r, rotated=True))
 
     def explain(self, obs: Observation, uav: int) -> dict:
@@ -84,6 +86,8 @@ class Fepf:
         rows = np.flatnonzero(inter.uav == uav)
         w2 = self.fis2.fire(inter.clearance[rows], inter.angdiff[rows])
         m_r = np.maximum(self.fis2(inter.clearance[rows], inter.angdiff[rows]), 0.0)
+        if self.params is not None and self.params.design.goal_fade:
+            m_r = m_r * goal_fade(obs, inter, self.threshold)[rows]
         texts1 = self.fis1.rule_texts("the attractive magnitude")
         texts2 = self.fis2.rule_texts("the repulsive magnitude")
         obstacles = []

@@ -178,6 +178,32 @@ def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
     return i[keep], k[keep], d[keep], point[keep], extra
 
 
+def goal_fade(obs: Observation, inter: Interactions, threshold: float) -> np.ndarray:
+    """The goal fade of every interaction row (genome.Design.goal_fade).
+
+    For a static obstacle, c = (d + d_g - rho) / 2 bounds from below the UAV's clearance
+    all along the straight line to its goal: d is its clearance now, d_g the clearance it
+    would have at its goal, rho the distance to the goal; every point of the line is at most
+    s from the UAV and rho - s from the goal, and clearance is 1-Lipschitz. The obstacle
+    then pushes only 1 - c / tau of its push (clipped to [0, 1]): fully when the straight
+    line could touch it (c <= 0), not at all when the line keeps tau from it. Why it is
+    needed: a goal a few metres from an obstacle (GNRON) is unreachable against a push
+    strong enough to stop any head-on approach, and there the line to the goal is clear.
+    UAVs move and merged ellipses stand for a gap nobody may fly through: they never fade."""
+    static = inter.kind == KIND_STATIC
+    fade = np.ones(len(inter))
+    if static.any():
+        rows = np.flatnonzero(static)
+        i = inter.uav[rows]
+        goals = obs.goals[i]
+        surf, _ = obs.obstacles.surface_pairs(goals, inter.other[rows], hull=True)
+        d_goal = surf - obs.radii[i]
+        rho = norm2(goals - obs.positions[i])
+        c = (inter.clearance[rows] + d_goal - rho) * 0.5
+        fade[rows] = np.minimum(np.maximum(1.0 - c / threshold, 0.0), 1.0)
+    return fade
+
+
 def field_to_force(obs: Observation, field: np.ndarray) -> np.ndarray:
     """A field of magnitude 1 commands full speed along it; stronger fields saturate."""
     direction, magnitude = unit(field)

@@ -46,7 +46,8 @@ DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, 
 C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL = range(7)
 C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(7, 13)
 C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing circles and grid lists begin
-N_CONSTS = 16
+C_GOAL_FADE = 16  # 1.0: fade static obstacles' pushes where the line to the goal keeps clear (fields.goal_fade)
+N_CONSTS = 17
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -168,7 +169,7 @@ class KernelData:
     def build(cls, obstacles: ObstacleSet, fis1: MamdaniFIS, fis2: MamdaniFIS, reach: float, threshold: float,
               blocking, max_radius: float, capacity: int = 0, alpha: float = ALPHA,
               response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
-              still: float = STILL_MPS) -> "KernelData":
+              still: float = STILL_MPS, goal_fade: bool = False) -> "KernelData":
         circle_row, poly_row = obstacles._rows
         # obstacle k: (is circle, row among circles or polygons)
         kind = np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)], axis=1).astype(np.int64)
@@ -187,6 +188,7 @@ class KernelData:
             reach, threshold, math.cos(alpha), math.sin(alpha), response_time, max_accel, still)
         consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
         consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
+        consts[C_GOAL_FADE] = float(goal_fade)
         params = np.vstack([pack_fuzzy(fis1, fis2), consts])
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
@@ -333,9 +335,17 @@ def _hull_surface(px, py, hulls, row):
 
 
 @njit(cache=True, _nrt=False)
-def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params):
+def _goal_fade(d, d_goal, goal_dist, threshold):
+    """fields.goal_fade for one static interaction: clip(1 - c / tau) with c, the bound of
+    the clearance along the straight line to the goal, (max(d, 0) + d_goal - rho) / 2."""
+    c = (max(d, 0.0) + d_goal - goal_dist) * 0.5
+    return min(max(1.0 - c / threshold, 0.0), 1.0)
+
+
+@njit(cache=True, _nrt=False)
+def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params, fade):
     """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
-    magnitude; adds m_r R (away) to ``acc``."""
+    magnitude times ``fade`` (1, or the goal fade); adds m_r R (away) to ``acc``."""
     rx, ry = tx - xi, ty - yi
     nrm = math.hypot(rx, ry)
     nd = nrm if nrm > 0 else 1.0
@@ -349,7 +359,7 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
     if is_uav and not si >= sj:
         decider = math.atan2(hjx * -wy - hjy * -wx, (0.0 + hjx * -wx) + hjy * -wy)
     sign = 1.0 if decider >= 0 else -1.0
-    m_r = max(_infer(max(d, 0.0), abs(gamma_i), params, 1), 0.0)
+    m_r = max(_infer(max(d, 0.0), abs(gamma_i), params, 1), 0.0) * fade
     ax, ay = -wx, -wy
     s = sin_a * sign  # Algorithm 1's rotation of the away direction
     ax, ay = cos_a * ax - s * ay, s * ax + cos_a * ay
@@ -395,6 +405,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
     cos_a, sin_a = consts[C_COS], consts[C_SIN]
     response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
+    goal_fade = consts[C_GOAL_FADE] == 1.0
 
     # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
     work = fwork[:8 * n].reshape((4, n, 2))
@@ -486,6 +497,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             continue
         xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
         hx, hy, si = heading[i, 0], heading[i, 1], speed[i]
+        goal_dist = math.hypot(goals[i, 0] - xi, goals[i, 1] - yi) if goal_fade else 0.0
         acc[0] = 0.0
         acc[1] = 0.0
         # --- other UAVs in reach: from the 3 x 3 cells around, then in index order
@@ -514,7 +526,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         for u in range(cnt):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
-                  speed[j], cos_a, sin_a, params)
+                  speed[j], cos_a, sin_a, params, 1.0)
         fx, fy = (xi - gx0) / cell, (yi - gy0) / cell
         lo_item, hi_item = 0, 0
         if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
@@ -547,12 +559,19 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
                 surf, tx, ty = _hull_surface(xi, yi, hulls, row)
             d = surf - ri
             if d < reach:
+                fade = 1.0
+                if goal_fade:  # the clearance the UAV would have at its goal, as the reference measures it
+                    if index[2 * k] == 1.0:
+                        g_surf = math.hypot(goals[i, 0] - discs[row, 0], goals[i, 1] - discs[row, 1]) - discs[row, 2]
+                    else:
+                        g_surf, _, _ = _hull_surface(goals[i, 0], goals[i, 1], hulls, row)
+                    fade = _goal_fade(d, g_surf - ri, goal_dist, threshold)
                 _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, False, 0.0, 0.0, 0.0,
-                      cos_a, sin_a, params)
+                      cos_a, sin_a, params, fade)
         for b in range(n_pairs):
             if user[b, i]:
                 _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
-                      0.0, 0.0, 0.0, cos_a, sin_a, params)
+                      0.0, 0.0, 0.0, cos_a, sin_a, params, 1.0)
         field[i, 0] += acc[0]
         field[i, 1] += acc[1]
 
