@@ -22,7 +22,7 @@ def test_committed_files_are_the_builders_output(make):
 @pytest.mark.parametrize("controller", ["fepf1", "fepf2"])
 @pytest.mark.parametrize("name", ["training", "training-faces", "training-polygons", "training-random-20001",
                                   "training-random-20002", "training-random-20003", "training-random-20004",
-                                  "shapes", "head-on"])  # trained on all but the last two
+                                  "u-building", "shapes", "head-on"])  # trained on all but the last two
 def test_shipped_fepf_flies_each_paper_world_cleanly(name, controller):
     world = load_world(WORLDS / f"{name}.toml")
     flight = fly(world, make_controller(controller, world))

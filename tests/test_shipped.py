@@ -1,0 +1,40 @@
+"""The shipped FEPF1 and FEPF2 on a regression set of generated worlds: no seed of the
+training set, the validation set or either protocol (docs/safety.md): every flight without
+a contact and with every UAV home. A model that fails here is not shipped; nothing is ever
+tuned to these worlds."""
+
+import numpy as np
+import pytest
+
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.generator import GeneratorSettings, generate
+from fepf_pymunk.simulation import fly
+
+REGRESSION_SEEDS = range(60001, 60013)  # 12 worlds, 4-14 UAVs; concave obstacles in every other one
+
+
+def regression_world(seed: int):
+    k = seed - REGRESSION_SEEDS.start
+    return generate(4 + 2 * (k % 6), seed, 8, settings=GeneratorSettings(concave=k % 2 == 1), name=f"regression-{seed}")
+
+
+@pytest.mark.parametrize("controller", ["fepf1", "fepf2"])
+def test_shipped_models_fly_the_regression_set_clean(controller):
+    bad = []
+    for seed in REGRESSION_SEEDS:
+        world = regression_world(seed)
+        flight = fly(world, make_controller(controller, world))
+        if flight.contacts or np.isnan(flight.arrival_time).any():
+            bad.append((seed, len(flight.contacts), int(np.isnan(flight.arrival_time).sum())))
+    assert bad == [], f"(seed, contacts, UAVs not home): {bad}"
+
+
+def test_shipped_models_are_the_safe_design():
+    from fepf_pymunk.genome import DESIGNS, is_monotone
+    from fepf_pymunk.params import SHIPPED, load_params
+    for name in ("fepf1", "fepf2"):
+        params = load_params(SHIPPED[name])
+        assert params.design == DESIGNS["safe"] and is_monotone(params.genome)
+        assert params.provenance["design"] == "safe" and params.provenance["time_weight"] == 1.0
+    for name in ("fepf1-paper", "fepf2-paper"):
+        assert load_params(SHIPPED[name]).design == DESIGNS["paper"]
