@@ -6,7 +6,7 @@ import math
 
 from fepf_pymunk.errors import InputError
 from fepf_pymunk.fuzzy import MamdaniFIS, Partition
-from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
+from fepf_pymunk.genome import Design, attractive_fis, influence_range, repulsive_fis
 from fepf_pymunk.params import FepfParams
 
 UNITS = {"GOALDIST": "m", "VELDIFF": "m/s", "OBSDIST": "m", "ANGDIFF": "rad", "m_a": "", "m_r": ""}
@@ -37,7 +37,9 @@ def describe(params: FepfParams) -> str:
     lines = [f"FEPF parameters from {params.source}",
              f"  threshold tau = {params.threshold_m:.3g} m ({params.threshold})",
              f"  design: m_r universe up to {params.design.repulsive_max:g}, Table II "
-             + ("kept monotone" if params.design.monotone_rules else "free (the paper design)"),
+             + ("kept monotone" if params.design.monotone_rules else "free")
+             + (", goal fade" if params.design.goal_fade else ", no goal fade")
+             + (" (the paper design)" if params.design == Design() else ""),
              "  provenance: " + (", ".join(f"{k} = {v}" for k, v in params.provenance.items()) or "none"),
              f"  repulsion reaches {influence_range(params.genome):.3g} m (OBSDIST where Far's plateau starts)",
              ""]
