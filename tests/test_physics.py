@@ -254,19 +254,22 @@ def test_batch_cap_flies_the_callback_cap_bit_for_bit_until_a_contact(write_worl
 
 def test_replayed_velocities_are_pymunks_bit_for_bit():
     """first_capped_substep replays Chipmunk's velocity update exactly: on a free flight
-    the replay of every control period predicts every substep's velocity to the last bit."""
+    (no contact, no speed at its limit: the paper-design FEPF1 here; the safe-design models
+    ride their limit, tested with the cap below) the replay of every control period
+    predicts every substep's velocity to the last bit."""
     from fepf_pymunk.physics import UAV_MASS_KG
     world = load_world("worlds/training.toml")
     seen = []
 
     def probe(air, s):
         seen.append(air.substep_velocities())
-    pilot = _OnEngine(make_controller("fepf", world), on_substep=probe)
+    pilot = _OnEngine(make_controller("fepf1-paper", world), on_substep=probe)
     flight = fly(world, pilot, max_time=30.0)
     air = pilot.air
+    assert air.free_caps == 0 and air.clamped_substeps == 0 and not flight.contacts  # the premise
     h = world.dt / air.substeps
     forces = []
-    controller = make_controller("fepf", world)
+    controller = make_controller("fepf1-paper", world)
     from fepf_pymunk.controllers.base import Observation
     n = len(world.uavs)
     for t in range(flight.steps):
