@@ -1,7 +1,7 @@
 """The whole benchmark suite, one script after another; each prints its figures beside
 their references measured in the same run.
 
-    python bench/run_all.py [--protocol]
+    python bench/run_all.py [--protocol] [--hostile]
 
 --protocol also times the paper's full 600-case comparison (EPF, FEPF1, FEPF2 on 2 workers;
 about 5 minutes here), by running `python -m fepf_pymunk compare --paper` into a fresh
@@ -10,6 +10,7 @@ temporary folder.
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 import tempfile
@@ -20,12 +21,16 @@ HERE = Path(__file__).resolve().parent
 SCRIPTS = ["bench_flight.py", "bench_fuzzy.py", "bench_loop.py", "bench_fepf.py", "bench_orca.py", "bench_ga.py", "bench_render.py"]
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Run every bench/ script and print its figures beside their references.")
+    ap.add_argument("--protocol", action="store_true", help="also time the paper's 600-case comparison (~5 min)")
+    ap.add_argument("--hostile", action="store_true", help="also run bench_hostile.py (hostile inputs, ~10 min)")
+    args = ap.parse_args(argv)
     failed = 0
-    for script in SCRIPTS:
+    for script in SCRIPTS + (["bench_hostile.py"] if args.hostile else []):
         print(f"\n=== {script}", flush=True)
         failed += subprocess.run([sys.executable, str(HERE / script)]).returncode != 0
-    if "--protocol" in sys.argv:
+    if args.protocol:
         print("\n=== the paper's 600-case protocol (compare --paper, 2 workers)", flush=True)
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()

@@ -12,12 +12,41 @@ import numpy as np
 from fepf_pymunk.errors import EXIT_BAD_INPUT, InputError, guarded
 
 
+MAX_SEED = 2 ** 63 - 1
+
+
+def _seed(value: int, source: str, flag: str = "--seed") -> int:
+    if not 0 <= value <= MAX_SEED:
+        raise InputError(source, flag, f"must be a whole number from 0 to 2**63 - 1, got {value}")
+    return value
+
+
+def _controller_names(spec: str, source: str, flag: str) -> list[str]:
+    """Comma-separated controller names, every one checked before anything flies."""
+    from fepf_pymunk.controllers import CONTROLLERS
+    names = [c.strip() for c in spec.split(",") if c.strip()]
+    if not names:
+        raise InputError(source, flag, "needs at least one controller name")
+    unknown = [c for c in names if c not in CONTROLLERS]
+    if unknown:
+        raise InputError(source, flag, f"unknown controller {unknown[0]!r} (choose from {', '.join(CONTROLLERS)})")
+    return names
+
+
+def _workers(value: int | None, source: str) -> int | None:
+    if value is not None and value < 1:
+        raise InputError(source, "--workers", f"must be at least 1 (leave it out for one per core), got {value}")
+    return value
+
+
 def _cmd_validate(args) -> int:
+    from fepf_pymunk.limits import check_budget
     from fepf_pymunk.world import load_world
     bad = 0
     for path in args.files:
         try:
             world = load_world(path)
+            check_budget(world)
         except InputError as exc:
             print(exc, file=sys.stderr)
             bad += 1
@@ -41,12 +70,30 @@ def _cmd_run(args) -> int:
     from fepf_pymunk.simulation import fly
     from fepf_pymunk.world import load_world
 
+    from fepf_pymunk.limits import Budget
+
+    for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
+                                   (args.video, "--video", (".mp4",))):
+        atomic.check_target(target, flag, suffixes=suffixes)
     world = load_world(args.world)
+    _seed(args.seed, args.world)
     if args.record_every < 1:
         raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
-    names = [c.strip() for c in (args.compare or args.controller).split(",") if c.strip()]
-    if not names:
-        raise InputError(args.world, "--compare", "needs at least one controller name")
+    flag = "--compare" if args.compare is not None else "--controller"
+    names = _controller_names(args.compare if args.compare is not None else args.controller, args.world, flag)
+    if args.params is not None and "fepf" not in names:
+        raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
+                                                  f"--controller fepf only, not {', '.join(names)}")
+    if args.follow is not None and not (args.video or args.snapshot):
+        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video or --snapshot too")
+    if args.zoom is not None and not args.snapshot:
+        raise InputError(args.world, "--zoom", "sets the --snapshot's view: give --snapshot too")
+    if args.params is not None:
+        from fepf_pymunk.params import load_params
+        load_params(args.params)  # a bad file is refused before anything flies
+    budget = Budget.lifted() if args.lift_limits else Budget()
+    from fepf_pymunk.limits import check_budget
+    check_budget(world, record_every=args.record_every, budget=budget)
     video = _video_settings(args, world)
     snapshot_path, snapshot_t = _snapshot(args, world)
     flights, summaries, probe = [], [], None
@@ -57,7 +104,8 @@ def _cmd_run(args) -> int:
             from fepf_pymunk.explain import ExplainAt
             probe = ExplainAt.parse(controller, world, args.explain)
             controller = probe
-        flight = fly(world, controller, seed=args.seed, record_every=args.record_every)
+        flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=budget,
+                     progress=not args.quiet)
         flights.append((flight, getattr(controller, "controller", controller)))
         summaries.append(summarize(flight))
         print(table(summaries[-1]))
@@ -97,12 +145,15 @@ def _snapshot(args, world):
     path, sep, when = args.snapshot.rpartition("@")
     if not sep or Path(path).suffix.lower() != ".png":
         raise InputError(args.snapshot, "--snapshot", "expected FILE.png@SECONDS")
+    from fepf_pymunk import atomic
+    atomic.check_target(path, "--snapshot", suffixes=(".png",))
     try:
         t = float(when)
     except ValueError:
         raise InputError(args.snapshot, "--snapshot", f"{when!r} is not a number of seconds") from None
-    if not (t >= 0 and t < float("inf")):
-        raise InputError(args.snapshot, "--snapshot", f"the time must be >= 0 s, got {when}")
+    if not 0 <= t <= world.max_time:
+        raise InputError(args.snapshot, "--snapshot", f"the time must be within the flight, 0 to max_time "
+                                                      f"({world.max_time:g} s), got {when}")
     if args.zoom is not None and not args.zoom > 0:
         raise InputError(args.snapshot, "--zoom", f"must be > 0 m, got {args.zoom}")
     if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
@@ -120,16 +171,26 @@ def _video_settings(args, world):
     if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
         raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
                                                     f"{', '.join(u.name for u in world.uavs)})")
+    from fepf_pymunk.render.video import MAX_FRAMES
     try:
-        return VideoSettings(width=args.width, fps=args.fps, speedup=args.speedup, follow=args.follow,
-                             progress=not args.quiet)
+        settings = VideoSettings(width=args.width, fps=args.fps, speedup=args.speedup, follow=args.follow,
+                                 progress=not args.quiet)
     except ValueError as exc:
-        raise InputError(args.video, "--video", str(exc)) from None
+        flag = next((f for f in ("width", "fps", "speed") if str(exc).startswith(f)), "video")
+        raise InputError(args.video, {"speed": "--speedup"}.get(flag, f"--{flag}"), str(exc)) from None
+    frames = settings.frames_for(world.max_time)
+    if frames > MAX_FRAMES:
+        raise InputError(args.video, "--speedup", f"a flight of up to max_time = {world.max_time:g} s at x{args.speedup:g} "
+                                                  f"and {args.fps} fps is {frames:,} frames, more than the "
+                                                  f"{MAX_FRAMES:,} allowed (render.video.MAX_FRAMES): raise --speedup")
+    return settings
 
 
 def _cmd_explain(args) -> int:
     from fepf_pymunk.explain import describe
+    from fepf_pymunk import atomic
     from fepf_pymunk.params import load_params
+    atomic.check_target(args.plot, "--plot", suffixes=(".png",))
     params = load_params(args.params)
     print(describe(params))
     if args.plot:
@@ -144,8 +205,9 @@ def _cmd_matrix(args) -> int:
     from fepf_pymunk import atomic
     from fepf_pymunk.matrix import fly_matrix, markdown
     from fepf_pymunk.world import load_world
+    atomic.check_target(args.out, "--out")
     worlds = [load_world(p) for p in args.worlds]
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    names = _controller_names(args.controllers, args.worlds[0], "--controllers")
     rows = fly_matrix(worlds, names)
     command = "python -m fepf_pymunk matrix " + " ".join(
         [*args.worlds, "--controllers", args.controllers, "--title", repr(args.title)] + (["--out", args.out] if args.out else []))
@@ -166,11 +228,13 @@ def _cmd_generate(args) -> int:
     from fepf_pymunk.world import parse_world
     from fepf_pymunk.worldfile import format_world
     import tomllib
+    atomic.check_target(args.out, "--out", suffixes=(".toml",))
+    _seed(args.seed, args.out)
+    for flag, value, least in (("--uavs", args.uavs, 1), ("--obstacles", args.obstacles, 0)):
+        if value is not None and value < least:
+            raise InputError(args.out, flag, f"must be at least {least}, got {value}")
     if args.obstacles is None:
         args.obstacles = paper_obstacles(args.uavs)
-    for flag, value, least in (("--uavs", args.uavs, 1), ("--obstacles", args.obstacles, 0)):
-        if value < least:
-            raise InputError(args.out, flag, f"must be at least {least}, got {value}")
     settings = dataclasses.replace(GeneratorSettings.paper_density(args.uavs), concave=args.concave)
     try:
         world = generate(args.uavs, args.seed, args.obstacles, settings=settings)
@@ -189,20 +253,26 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_picture(args) -> int:
+    from fepf_pymunk import atomic
     from fepf_pymunk.plots import plot_world
     from fepf_pymunk.world import load_world
+    atomic.check_target(args.out, "--out", suffixes=(".png",))
     plot_world(load_world(args.world), args.out)
     print(f"wrote {args.out}")
     return 0
 
 
 def _cmd_compare(args) -> int:
+    from fepf_pymunk import atomic
     from fepf_pymunk.compare import PAPER, run_compare
     from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.paperworlds import shapes_world
     from fepf_pymunk.report import write_report
     from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import load_world
     from tuning.executors import make_map
+    atomic.check_target(args.out, "--out", folder=True)
+    _workers(args.workers, args.out)
+    _seed(args.seed, args.out)
     if args.paper:
         controllers, uavs, cases, seed = list(PAPER["controllers"]), list(PAPER["uavs"]), PAPER["cases"], PAPER["seed"]
     else:
@@ -212,21 +282,18 @@ def _cmd_compare(args) -> int:
         except ValueError:
             raise InputError(args.out, "--uavs", f"must be comma-separated whole numbers, got {args.uavs!r}") from None
         cases, seed = args.cases, args.seed
-    if not controllers or not uavs or cases < 1 or min(uavs) < 1:
-        raise InputError(args.out, "--controllers/--uavs/--cases", "need at least one controller, UAV count and case")
-    from fepf_pymunk.controllers import CONTROLLERS
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown:
-        raise InputError(args.out, "--controllers", f"unknown controller {unknown[0]!r} (choose from "
-                                                    f"{', '.join(CONTROLLERS)})")
+    if not uavs or min(uavs) < 1:
+        raise InputError(args.out, "--uavs", f"needs UAV counts of at least 1, got {args.uavs!r}")
+    if cases < 1:
+        raise InputError(args.out, "--cases", f"must be at least 1, got {cases}")
+    controllers = _controller_names(",".join(controllers), args.out, "--controllers")
     out = Path(args.out)
     mapper = make_map(args.workers, args.dask_scheduler)
     try:
         rows = run_compare(controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
     finally:
         mapper.close()
-    shapes_world = load_world(Path(__file__).resolve().parents[1] / "worlds" / "shapes.toml")
-    shapes = {c: summarize(fly(shapes_world, build_controller(c, shapes_world))) for c in controllers}
+    shapes = {c: summarize(fly(shapes_world(), build_controller(c, shapes_world()))) for c in controllers}
     command = ("python -m fepf_pymunk compare --paper" if args.paper else
                f"python -m fepf_pymunk compare --controllers {','.join(controllers)} --uavs "
                f"{','.join(map(str, uavs))} --cases {cases} --seed {seed}") + f" --out {args.out}"
@@ -236,14 +303,17 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_contacts(args) -> int:
+    from fepf_pymunk import atomic
     from fepf_pymunk.compare import case_path, read_rows
     from fepf_pymunk.safety import fly_case_contacts, summary, write_rows
     from tuning.executors import make_map
+    atomic.check_target(args.out, "--out", suffixes=(".csv",))
+    _workers(args.workers, args.out)
     folder = Path(args.folder)
     csv_path = folder / "cases.csv"
     if not csv_path.is_file():
         raise InputError(str(csv_path), "cases.csv", "no comparison here: run `compare --out` into this folder first")
-    wanted = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    wanted = _controller_names(args.controllers, str(csv_path), "--controllers")
     rows = [r for r in read_rows(csv_path) if r["controller"] in wanted and r["contacts"] > 0]
     tasks = [(r["controller"], r["uavs"], r["case"], str(case_path(folder, r["uavs"], r["case"]))) for r in rows]
     mapper = make_map(args.workers)
@@ -284,7 +354,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record-every", type=int, default=1, metavar="K",
                      help="keep every K-th state of the trajectory (plots, video); the metrics are measured at "
                           "every step whatever K is (default 1: every state)")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
+    run.add_argument("--lift-limits", action="store_true",
+                     help="fly even past the control-step, substep and recording limits (fepf_pymunk/limits.py)")
     run.add_argument("--explain", metavar="UAV@SECONDS",
                      help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
     run.set_defaults(func=_cmd_run)

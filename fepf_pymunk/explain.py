@@ -70,6 +70,9 @@ class ExplainAt:
             at = float(when)
         except ValueError:
             raise InputError(world.source, "--explain", f"{when!r} is not a number of seconds") from None
+        if not 0 <= at <= world.max_time:
+            raise InputError(world.source, "--explain", f"the time must be within the flight, 0 to max_time "
+                                                        f"({world.max_time:g} s), got {when}")
         if not hasattr(controller, "explain"):
             raise InputError(world.source, "--explain", f"controller {controller.name!r} has no rules to explain")
         return cls(controller, names.index(name), at)

@@ -7,6 +7,7 @@ a world is built.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,10 +76,79 @@ def segments_intersect(a, b, c, d) -> bool:
 
 
 def self_intersection(poly: np.ndarray) -> tuple[int, int] | None:
-    """Indices of the first two non-adjacent edges that touch, or None for a simple polygon.
+    """Indices (i, j), i < j, of the first two non-adjacent edges that touch (the smallest
+    i, then j), or None for a simple polygon.
 
-    Runs once per polygon when a world is loaded, so a plain double loop is fine.
-    """
+    Near-linear for ordinary polygons: edges are binned by their bounding boxes into a
+    uniform grid whose cell is the median edge length (at most 2 sqrt(n) cells a side),
+    and only edges sharing a cell are compared, vectorised, a bounded number of pairs at a
+    time (a 5,000-vertex circle checks in milliseconds; a star of long spikes, where many
+    boxes overlap, in about a second)."""
+    poly = np.asarray(poly, dtype=float)
+    n = len(poly)
+    if n < 4:
+        return None
+    a, b = poly, np.roll(poly, -1, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    origin, span = poly.min(axis=0), np.ptp(poly, axis=0)
+    length = float(np.median(np.hypot(*(b - a).T)))
+    side = max(1, min(int(2 * math.sqrt(n)), int(float(span.max()) / length) if length > 0 else 1))
+    size = max(float(span.max()) / side, EPS)
+    c0 = np.clip(((lo - EPS - origin) / size).astype(np.int64), 0, side - 1)
+    c1 = np.clip(((hi + EPS - origin) / size).astype(np.int64), 0, side - 1)
+    width = c1[:, 0] - c0[:, 0] + 1
+    counts = width * (c1[:, 1] - c0[:, 1] + 1)
+    edge = np.repeat(np.arange(n), counts)
+    offset = np.arange(len(edge)) - np.repeat(np.cumsum(counts) - counts, counts)
+    w = np.repeat(width, counts)
+    cell = (np.repeat(c0[:, 0], counts) + offset % w) * side + np.repeat(c0[:, 1], counts) + offset // w
+    order = np.lexsort((edge, cell))
+    cell, edge = cell[order], edge[order]
+    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
+    sizes = np.diff(np.r_[starts, len(cell)])
+    best: tuple[int, int] | None = None
+    # the members of each cell, paired with every later member, PAIRS_AT_ONCE pairs at a time
+    member = np.arange(len(cell))
+    after = np.repeat(starts + sizes, sizes) - member - 1          # later members in the same cell
+    bounds = np.searchsorted(np.cumsum(after), np.arange(0, int(after.sum()) + 1, _PAIRS_AT_ONCE), side="right")
+    for lo_k, hi_k in zip(np.r_[0, bounds[1:]], np.r_[bounds[1:], len(member)]):
+        k = member[lo_k:hi_k]
+        m = after[lo_k:hi_k]
+        if not m.sum():
+            continue
+        ii = np.repeat(k, m)
+        jj = ii + 1 + np.arange(len(ii)) - np.repeat(np.cumsum(m) - m, m)
+        i, j = np.minimum(edge[ii], edge[jj]), np.maximum(edge[ii], edge[jj])
+        keep = (j != i) & (j != i + 1) & ~((i == 0) & (j == n - 1))
+        i, j = i[keep], j[keep]
+        hit = _segments_touch(a[i], b[i], a[j], b[j])
+        if hit.any():
+            q = np.lexsort((j[hit], i[hit]))[0]
+            found = int(i[hit][q]), int(j[hit][q])
+            best = found if best is None or found < best else best
+    return best
+
+
+_PAIRS_AT_ONCE = 1 << 20   # candidate edge pairs tested in one vectorised batch (bounds the memory)
+
+
+def _segments_touch(a, b, c, d) -> np.ndarray:
+    """segments_intersect over arrays of segment pairs."""
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    def on(p, q, r):
+        return ((np.minimum(p[:, 0], q[:, 0]) - EPS <= r[:, 0]) & (r[:, 0] <= np.maximum(p[:, 0], q[:, 0]) + EPS)
+                & (np.minimum(p[:, 1], q[:, 1]) - EPS <= r[:, 1]) & (r[:, 1] <= np.maximum(p[:, 1], q[:, 1]) + EPS))
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    proper = (((o1 > EPS) & (o2 < -EPS)) | ((o1 < -EPS) & (o2 > EPS))) & \
+             (((o3 > EPS) & (o4 < -EPS)) | ((o3 < -EPS) & (o4 > EPS)))
+    return proper | ((np.abs(o1) <= EPS) & on(a, b, c)) | ((np.abs(o2) <= EPS) & on(a, b, d)) \
+        | ((np.abs(o3) <= EPS) & on(c, d, a)) | ((np.abs(o4) <= EPS) & on(c, d, b))
+
+
+def self_intersection_all_pairs(poly: np.ndarray) -> tuple[int, int] | None:
+    """The plain double loop self_intersection replaces, kept as its test oracle."""
     n = len(poly)
     for i in range(n):
         a, b = poly[i], poly[(i + 1) % n]
@@ -102,15 +172,24 @@ def triangulate(poly: np.ndarray) -> list[np.ndarray]:
     while len(idx) > 3 and guard < 10 * len(poly) ** 2:
         guard += 1
         n = len(idx)
+        pts = poly[idx]
         for k in range(n):
             i0, i1, i2 = idx[(k - 1) % n], idx[k], idx[(k + 1) % n]
             a, b, c = poly[i0], poly[i1], poly[i2]
             if _orient(a, b, c) <= EPS:  # reflex or flat corner: not an ear
                 continue
-            others = [poly[j] for j in idx if j not in (i0, i1, i2)]
-            if any(_orient(a, b, p) >= -EPS and _orient(b, c, p) >= -EPS and _orient(c, a, p) >= -EPS
-                   for p in others):
-                continue
+            if n > 3:  # another vertex inside or on the triangle: not an ear (one vectorised test)
+                if k == 0:
+                    others = pts[2:n - 1]
+                elif k == n - 1:
+                    others = pts[1:n - 2]
+                else:
+                    others = np.concatenate((pts[:k - 1], pts[k + 2:]))
+                if (((b[0] - a[0]) * (others[:, 1] - a[1]) - (b[1] - a[1]) * (others[:, 0] - a[0]) >= -EPS)
+                        & ((c[0] - b[0]) * (others[:, 1] - b[1]) - (c[1] - b[1]) * (others[:, 0] - b[0]) >= -EPS)
+                        & ((a[0] - c[0]) * (others[:, 1] - c[1]) - (a[1] - c[1]) * (others[:, 0] - c[0]) >= -EPS)
+                        ).any():
+                    continue
             triangles.append(np.array([a, b, c]))
             del idx[k]
             break

@@ -54,7 +54,8 @@ def summarize(flight: Flight) -> dict:
         "arrived": int(reached.sum()),
         "makespan_s": _num(makespan),
         "flowtime_s": _num(flowtime),
-        "total_path_length_m": _num(flight.path_length.sum()),
+        "total_path_length_m": _num(flight.path_length.sum()),  # every UAV's, arrived or not
+        "arrived_path_length_m": _num(flight.path_length[reached].sum()),  # the arrived UAVs' only
         "min_separation_m": _num(np.nanmin(seps)) if np.isfinite(seps).any() else None,
         "collisions": len(flight.contacts),
         "threshold_m": _num(flight.threshold),
@@ -93,4 +94,8 @@ def table(summary: dict) -> str:
                 f"({summary['threshold_reading']})")
     rows.append(f"{'':<12} makespan (last arrival) {fmt(summary['makespan_s'], '.2f')} s, flowtime (sum of arrival "
                 f"times) {fmt(summary['flowtime_s'], '.2f')} s; {summary['arrived']}/{len(summary['uavs'])} arrived")
+    missing = len(summary["uavs"]) - summary["arrived"]
+    if missing:
+        rows.append(f"{'':<12} the path total includes the {missing} UAV{'s' * (missing > 1)} that did not arrive; "
+                    f"the {summary['arrived']} that did flew {fmt(summary.get('arrived_path_length_m'), '.2f')} m")
     return "\n".join(rows)

@@ -163,6 +163,15 @@ the physics keeps the true shapes (the U stays a U). Units: m, s, m/s."""
     return world, header, notes
 
 
+def shapes_world() -> WorldSpec:
+    """The shapes world exactly as worlds/shapes.toml holds it (written and read back), built
+    in memory: an installed package needs no checkout to report Table V."""
+    import tomllib
+    from fepf_pymunk.world import parse_world
+    world, header, notes = shapes()
+    return parse_world(tomllib.loads(format_world(world, header, notes)), "worlds/shapes.toml (built in)")
+
+
 def write_all(folder: Path = WORLDS_DIR) -> list[Path]:
     paths = []
     for make in (training, training_polygons, training_faces, shapes):

@@ -90,7 +90,8 @@ def _draw_obstacles(ax, world) -> None:
 
 def plot_trajectories(flights, path, title: str | None = None) -> None:
     """Trajectories like the paper's Figs. 7, 9 and 10; several flights of one world (one
-    per controller) are overlaid, each with its total path length in the legend."""
+    per controller) are overlaid, each with its arrivals, total path length and contacts
+    in the legend (a short total with UAVs not home is not a good flight)."""
     world = flights[0].world
     fig, ax = plt.subplots(figsize=(7.5, 7.5 * world.size[1] / world.size[0] + 0.4), constrained_layout=True)
     _draw_obstacles(ax, world)
@@ -105,8 +106,10 @@ def plot_trajectories(flights, path, title: str | None = None) -> None:
             ax.plot(xy[:, 0], xy[:, 1], style, color=cmap(i % 10), lw=1.6, label=label, zorder=3)
         total = float(flight.path_length.sum())
         contacts = len(flight.contacts)
+        home = int(np.isfinite(flight.arrival_time).sum())
         ax.plot([], [], style, color="0.2",
-                label=f"{flight.controller}: {total:.1f} m" + (f", {contacts} contacts" if contacts else ""))
+                label=f"{flight.controller}: {home}/{len(world.uavs)} home, {total:.1f} m"
+                      + (f", {contacts} contacts" if contacts else ""))
     for i, u in enumerate(world.uavs):
         ax.plot(*u.start, "o", color=cmap(i % 10), ms=5, zorder=4)
         ax.plot(*u.goal, "*", color=cmap(i % 10), ms=11, mec="k", mew=0.5, zorder=4)

@@ -108,23 +108,24 @@ def _plots(rows, controllers, out: Path) -> list[str]:
         plt.close(fig)
         names.append(name)
     if others:  # Fig. 15: average ratio difference; Fig. 16: better-performing cases
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
-        width = 0.8 / len(others)
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+        x = np.arange(len(counts))
+        w1 = 0.8 / len(others)            # Fig. 15: one bar a controller
+        w2 = 0.8 / (len(others) + 1)      # Fig. 16: one a controller and EPF's own: the groups never overlap
         for j, c in enumerate(others):
             rat = ratios(rows, c)
-            ax1.bar(np.arange(len(counts)) + j * width, [np.mean([1 - v for _, v in rat.get(n, [])]) if rat.get(n)
-                                                         else 0 for n in counts], width, label=c)
-            ax2.bar(np.arange(len(counts)) + j * width, [sum(v < 1 for _, v in rat.get(n, [])) for n in counts],
-                    width, label=f"{c} shorter")
-        ax2.bar(np.arange(len(counts)) + len(others) * width,
-                [sum(v > 1 for _, v in ratios(rows, others[0]).get(n, [])) for n in counts], width,
-                label=f"{REFERENCE} shorter than {others[0]}", color="0.6")
-        for ax, label in ((ax1, "mean (1 - ratio)"), (ax2, "cases")):
-            ax.set_xticks(np.arange(len(counts)) + 0.4 - width / 2, [f"{n}" for n in counts])
+            ax1.bar(x + j * w1, [np.mean([1 - v for _, v in rat.get(n, [])]) if rat.get(n) else 0 for n in counts],
+                    w1, label=c)
+            ax2.bar(x + j * w2, [sum(v < 1 for _, v in rat.get(n, [])) for n in counts], w2, label=f"{c} shorter")
+        ax2.bar(x + len(others) * w2, [sum(v > 1 for _, v in ratios(rows, others[0]).get(n, [])) for n in counts],
+                w2, label=f"{REFERENCE} shorter than {others[0]}", color="0.6")
+        for ax, label, w, bars in ((ax1, "mean (1 - ratio)", w1, len(others)),
+                                   (ax2, "cases", w2, len(others) + 1)):
+            ax.set_xticks(x + (bars - 1) * w / 2, [f"{n}" for n in counts])
             ax.set_xlabel("UAVs")
             ax.set_ylabel(label)
             ax.grid(alpha=0.3, axis="y")
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=min(bars, 3), frameon=False)
         ax1.set_title("average path length ratio difference (Fig. 15)")
         ax2.set_title("better-performing cases (Fig. 16)")
         with atomic.atomic_path(out / "ratio-summary.png") as tmp:

@@ -7,29 +7,51 @@ file, the field and the reason in one line.
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
+import unicodedata
 from pathlib import Path
 from typing import Any
 
 from fepf_pymunk.errors import InputError
 
 
+MAX_NAME_CHARS = 200                # names are printed in tables and drawn in videos
+MAX_INPUT_BYTES = 64 * 1024 * 1024  # [bytes] the largest world or parameter file read (a 10,000-UAV world is ~2 MB)
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file as a dict. Only regular files are read (a FIFO would block, a device
+    never end), at most MAX_INPUT_BYTES; every failure is one InputError line."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        st = os.stat(path)
     except FileNotFoundError:
         raise InputError(str(path), "", "file not found") from None
-    except IsADirectoryError:
-        raise InputError(str(path), "", "is a directory, not a file") from None
     except OSError as exc:
         raise InputError(str(path), "", f"cannot be read ({exc.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(str(path), "", "is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(str(path), "", "is not a regular file (a pipe, device or socket is not read)")
+    if st.st_size > MAX_INPUT_BYTES:
+        raise InputError(str(path), "", f"is {st.st_size:,} bytes, more than the {MAX_INPUT_BYTES:,} read")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
+    except OSError as exc:
+        raise InputError(str(path), "", f"cannot be read ({exc.strerror})") from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise InputError(str(path), "", f"is more than the {MAX_INPUT_BYTES:,} bytes read")
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise InputError(str(path), "", "is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), "toml", f"syntax error: {exc}") from None
+    except RecursionError:
+        raise InputError(str(path), "toml", "nested too deeply (arrays or tables within each other)") from None
 
 
 def _kind(value: Any) -> str:
@@ -105,6 +127,11 @@ class Table:
             raise self.error(key, f"must be a string, got {_kind(value)}")
         if not value.strip():
             raise self.error(key, "must not be empty")
+        bad = next((c for c in value if unicodedata.category(c)[0] == "C"), None)
+        if bad is not None:  # NUL, escape sequences, line breaks: printed raw they rewrite a terminal
+            raise self.error(key, f"must not contain control characters (found U+{ord(bad):04X})")
+        if len(value) > MAX_NAME_CHARS:
+            raise self.error(key, f"must be at most {MAX_NAME_CHARS} characters, got {len(value)}")
         return value
 
     def vec2(self, key: str, *, positive: bool = False) -> tuple[float, float]:

@@ -9,6 +9,7 @@ separation measurement. Python runs per UAV only at events (an arrival, an exit)
 from __future__ import annotations
 
 import math
+import sys
 import time as _time
 from dataclasses import dataclass, field
 
@@ -16,12 +17,16 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.controllers.base import Controller, Observation
+from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
+from fepf_pymunk.progress import Progress
 from fepf_pymunk.separation import SeparationMeter, meter_step
 from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
 
 
+PROGRESS_AFTER_S = 2.0   # [s] of wall time before a flight shows a progress bar
+PROGRESS_EVERY_S = 0.5   # [s] between refreshes of the bar
 PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
 ARRIVED, EXITED = 1, 2  # event bits of one UAV in one step (account_step)
 
@@ -152,7 +157,8 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
         give_up_after: float | None = None, record_every: int = 1,
-        threshold_reading: str = THRESHOLD_READING) -> Flight:
+        threshold_reading: str = THRESHOLD_READING, budget: Budget = Budget(),
+        progress: bool = False) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
@@ -162,11 +168,16 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     has not come ``PROGRESS_M`` closer to its goal than ever before for that long:
     circling, trapped) or can no longer arrive in time even flying straight at its speed
     limit; the flight then ends there with those UAVs not arrived.
+    ``budget``: the limits.Budget the flight's steps, substeps and recording must fit
+    (an InputError naming the world's field otherwise; ``Budget.lifted()`` for none).
+    ``progress``: a bar on stderr for a flight that lasts (after PROGRESS_AFTER_S of wall
+    time; only when stderr is a terminal).
     ``record_every`` K: keep every K-th state (and the last) in the trajectory arrays, for
     long or large flights; the metrics are measured at every step whatever K is.
     """
     if record_every < 1:
         raise ValueError(f"record_every must be at least 1, got {record_every}")
+    check_budget(world, max_time=max_time, record_every=record_every, budget=budget)  # before any allocation
     if threshold is None:
         threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
     wall = _time.perf_counter()
@@ -231,6 +242,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     gave_up = False
     step = 0
     clock = _time.perf_counter
+    bar = None
+    show_after = clock() + PROGRESS_AFTER_S if progress and sys.stderr.isatty() else math.inf
     while step < max_steps and air.n_active:
         t_obs = clock()
         s0 = slot(step)
@@ -267,6 +280,13 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             n_recorded += 1
         if gave_up:
             break
+        if t2 > show_after:  # a long flight: a bar, refreshed at most every PROGRESS_EVERY_S
+            if bar is None:
+                bar = Progress(max_steps, f"flying {world.name}", every=PROGRESS_EVERY_S)
+            bar.update(step, f"{n - air.n_active}/{n} home")
+            show_after = t2 + PROGRESS_EVERY_S
+    if bar is not None:
+        bar.close()
 
     if k == 1:
         n_recorded = step + 1

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from fepf_pymunk.errors import InputError
+from fepf_pymunk import limits
 from fepf_pymunk.geometry import (convex_hull, ccw, dedupe_consecutive, distinct_count,
                                   self_intersection, signed_area)
 from fepf_pymunk.schema import Table, read_toml
@@ -84,18 +85,27 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
     top = Table(data, source, "")
     w = top.table("world")
     name = w.string("name", default_name)
-    size = w.vec2("size", positive=True)
+    size = _in_range(w, "size", w.vec2("size", positive=True))
     dt = w.number("dt", positive=True)
     max_time = w.number("max_time", positive=True)
     tol = w.number("goal_tolerance", DEFAULT_GOAL_TOLERANCE, positive=True)
     w.finish()
     if dt > max_time:
         raise w.error("dt", f"must not exceed max_time ({max_time:g} s), got {dt:g}")
+    shorter = min(size)
+    if not limits.MIN_LENGTH_M <= tol <= shorter:
+        raise w.error("goal_tolerance", f"must be between {limits.MIN_LENGTH_M:g} m and the region's shorter "
+                                        f"side ({shorter:g} m), got {tol:g}")
 
     uavs = []
+    largest = limits.MAX_UAV_RADIUS_FRACTION * shorter
     for i, t in enumerate(top.tables("uav")):
         uav = UavSpec(name=t.string("name", f"UAV{i + 1}"), start=t.vec2("start"), goal=t.vec2("goal"),
                       radius=t.number("radius", positive=True), speed=t.number("speed", positive=True))
+        if not limits.MIN_LENGTH_M <= uav.radius <= largest:
+            raise t.error("radius", f"must be between {limits.MIN_LENGTH_M:g} m and {largest:g} m "
+                                    f"({limits.MAX_UAV_RADIUS_FRACTION:g} of the region's shorter side), "
+                                    f"got {uav.radius:g}")
         t.finish()
         uavs.append(uav)
     if not uavs:
@@ -120,10 +130,21 @@ def _parse_obstacle(t: Table, i: int) -> ObstacleSpec:
     kind = kinds[0]
     if kind == "circle":
         c = t.table("circle")
-        spec = ObstacleSpec(name=name, kind=kind, center=c.vec2("center"), radius=c.number("radius", positive=True))
+        spec = ObstacleSpec(name=name, kind=kind, center=_in_range(c, "center", c.vec2("center")),
+                            radius=c.number("radius", positive=True, maximum=limits.MAX_COORDINATE_M))
+        if spec.radius < limits.MIN_LENGTH_M:
+            raise c.error("radius", f"must be at least {limits.MIN_LENGTH_M:g} m, got {spec.radius:g}")
         c.finish()
     else:
+        raw = t.raw(kind)
+        if isinstance(raw, list) and len(raw) > limits.MAX_POLYGON_VERTICES:
+            raise t.error(kind, f"has {len(raw):,} points, more than the {limits.MAX_POLYGON_VERTICES:,} allowed "
+                                f"(limits.MAX_POLYGON_VERTICES)")
         pts = t.points(kind)
+        far = next((j for j, p in enumerate(pts) if max(abs(p[0]), abs(p[1])) > limits.MAX_COORDINATE_M), None)
+        if far is not None:
+            raise t.error(f"{kind}[{far}]", f"({pts[far][0]:g}, {pts[far][1]:g}) is beyond "
+                                            f"{limits.MAX_COORDINATE_M:g} m of the origin (limits.MAX_COORDINATE_M)")
         arr = np.array(pts, dtype=float).reshape(-1, 2)
         if distinct_count(arr) < 3:
             raise t.error(kind, "needs at least 3 distinct points")
@@ -142,6 +163,14 @@ def _parse_obstacle(t: Table, i: int) -> ObstacleSpec:
         spec = ObstacleSpec(name=name, kind=kind, vertices=pts)
     t.finish()
     return spec
+
+
+def _in_range(t: Table, key: str, v: tuple[float, float]) -> tuple[float, float]:
+    """A point or size within limits.MAX_COORDINATE_M, where float64 resolves 1e-10 m."""
+    if max(abs(v[0]), abs(v[1])) > limits.MAX_COORDINATE_M:
+        raise t.error(key, f"({v[0]:g}, {v[1]:g}) is beyond {limits.MAX_COORDINATE_M:g} m (limits.MAX_COORDINATE_M: "
+                           "past it float arithmetic no longer resolves the physics' steps)")
+    return v
 
 
 def _check_names(world: WorldSpec) -> None:

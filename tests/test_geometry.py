@@ -50,3 +50,36 @@ def test_batched_distance_matches_brute_force():
                     inside = not inside
             assert dist[n, k] == pytest.approx(-d if inside else d)
             assert np.linalg.norm(near[n, k] - p) == pytest.approx(d)
+
+
+def test_self_intersection_is_the_all_pairs_loop():
+    """The grid check finds what the double loop found (the same first pair), also when
+    its candidate pairs are tested a few at a time."""
+    import fepf_pymunk.geometry as g
+    rng = np.random.default_rng(5)
+    polys = [rng.integers(0, 4, (int(rng.integers(4, 12)), 2)).astype(float) for _ in range(300)]
+    polys += [rng.random((int(rng.integers(4, 30)), 2)) * 10 for _ in range(300)]
+    for n in (5, 9, 40):
+        a = np.sort(rng.random(n)) * 2 * np.pi
+        polys.append(np.c_[np.cos(a), np.sin(a)] * rng.uniform(2, 5, (n, 1)))
+    found = 0
+    for chunk in (g._PAIRS_AT_ONCE, 7):
+        g_chunk, g._PAIRS_AT_ONCE = g._PAIRS_AT_ONCE, chunk
+        try:
+            for p in polys:
+                expect = g.self_intersection_all_pairs(p)
+                assert g.self_intersection(p) == expect
+                found += expect is not None
+        finally:
+            g._PAIRS_AT_ONCE = g_chunk
+    assert found > 300  # most random polygons twist: both answers were exercised
+
+
+def test_a_big_simple_polygon_is_simple():
+    n = 5000
+    a = 2 * np.pi * np.arange(n) / n
+    r = np.where(np.arange(n) % 2 == 0, 8.0, 5.0)
+    assert self_intersection(np.c_[r * np.cos(a), r * np.sin(a)]) is None
+    circle = np.c_[np.cos(a), np.sin(a)] * 8.0
+    circle[[10, 2500]] = circle[[2500, 10]]   # two far vertices swapped: now it crosses itself
+    assert self_intersection(circle) is not None

@@ -60,3 +60,18 @@ def test_no_makespan_unless_every_uav_arrived():
     assert time_to_goal(np.array([3.0, np.nan])) == (float("nan"), float("nan")) or \
         all(np.isnan(time_to_goal(np.array([3.0, np.nan]))))
     assert time_to_goal(np.array([3.0, 5.0])) == (5.0, 8.0)
+
+
+def test_a_path_total_with_uavs_not_home_says_so():
+    """The totals line names the UAVs that did not arrive and what those that did flew."""
+    from fepf_pymunk.controllers import make_controller
+    from fepf_pymunk.metrics import table
+    from conftest import ROOT
+    world = load_world(ROOT / "tests" / "worlds" / "head-on.toml")
+    s = summarize(fly(world, make_controller("direct", world)))   # head-on, straight: they stop each other
+    assert s["arrived"] < 2
+    reached = sum(u["path_length_m"] for u in s["uavs"] if u["reached"])
+    assert s["arrived_path_length_m"] == reached < s["total_path_length_m"]
+    assert f"includes the {2 - s['arrived']} UAV" in table(s)
+    clean = summarize(fly(world, make_controller("epf", world)))
+    assert clean["arrived_path_length_m"] == clean["total_path_length_m"] and "includes" not in table(clean)

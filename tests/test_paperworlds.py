@@ -89,3 +89,10 @@ def test_training_faces_world_has_the_flat_face_situations():
     # APF is trapped by all four faces
     apf = fly(world, make_controller("apf", world))
     assert np.isnan(apf.arrival_time).all()
+
+
+def test_built_in_shapes_world_is_the_committed_file():
+    """compare reports Table V from the built-in shapes world: the same world as the file."""
+    from fepf_pymunk.paperworlds import shapes_world
+    built, committed = shapes_world(), load_world(WORLDS / "shapes.toml")
+    assert built.uavs == committed.uavs and built.obstacles == committed.obstacles and built.size == committed.size

@@ -102,7 +102,17 @@ def test_video_and_plot_from_the_command_line(tmp_path):
     assert plot.read_bytes()[:4] == b"\x89PNG"
     proc = run_cli("run", WORLDS / "head-on.toml", "--compare", "epf,fepf", "--plot", plot)
     assert proc.returncode == 0 and proc.stdout.count("controller 'epf'") == 1
-    for bad, field in ((["--video", tmp_path / "x.avi"], "--video"), (["--video", video, "--fps", "0"], "--video"),
+    for bad, field in ((["--video", tmp_path / "x.avi"], "--video"), (["--video", video, "--fps", "0"], "--fps"),
                        (["--video", video, "--follow", "nobody"], "--follow")):
         proc = run_cli("run", WORLDS / "head-on.toml", *bad)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_last_frame_is_the_flights_last_moment(flight):
+    """The final count is on screen: the last frame is at the flight's end, whatever the
+    frame spacing (a 4/4 flight never ends on 'arrived 3/4')."""
+    f, _ = flight
+    for fps, speedup in ((30, 4.0), (7, 3.3), (1, 50.0)):
+        t = frame_times(f, VideoSettings(fps=fps, speedup=speedup))
+        assert t[-1] == f.sim_time and np.all(np.diff(t) > 0)
+        assert len(t) <= VideoSettings(fps=fps, speedup=speedup).frames_for(f.sim_time)

@@ -55,3 +55,21 @@ def test_unknown_controller_is_bad_input():
     proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "warp")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith(f"{WORLDS / 'head-on.toml'}: --controller: unknown controller 'warp'")
+
+
+def test_a_long_flight_shows_progress_only_on_a_terminal(monkeypatch):
+    import io
+    import fepf_pymunk.simulation as sim
+    from fepf_pymunk.controllers import make_controller
+    world = load_world(WORLDS / "head-on.toml")
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    monkeypatch.setattr(sim, "PROGRESS_AFTER_S", 0.0)
+    for stream, expect in ((Tty(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sim.sys, "stderr", stream)
+        quiet = fly(world, make_controller("epf", world))
+        shown = fly(world, make_controller("epf", world), progress=True)
+        assert ("flying head-on [" in stream.getvalue()) == expect
+        assert shown.positions.tobytes() == quiet.positions.tobytes()  # the bar never changes a flight

@@ -208,3 +208,11 @@ def test_time_weight_prices_a_slow_flight():
     speeds = np.array([u.speed for u in world.uavs])
     assert timed.makespan > 0 and timed.flowtime >= timed.makespan
     assert timed.time_loss < (speeds * timed.makespan).sum()
+
+
+def test_elitism_keeps_the_best_at_small_populations():
+    """0.2 x 4 floors to 0: with elitism > 0 at least one genome survives unchanged, so the
+    best fitness never rises; at the paper's 16 it stays 3; elitism 0 keeps none."""
+    assert GASettings(population=4, elitism=0.2).elite == 1
+    assert GASettings(population=16, elitism=0.2).elite == 3
+    assert GASettings(population=4, elitism=0.0).elite == 0

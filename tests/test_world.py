@@ -124,6 +124,25 @@ BAD_WORLDS = [
      .replace("150.0]", "160.0]"), "uav[1].name: 'a' is already used by uav[0]"),
     ("uav = 3\n" + HEADER, "uav: must be an array of tables ([[uav]]), got an integer"),
     ("[world\nsize = 3", None),  # TOML syntax error: checked by prefix below
+    # the limits (fepf_pymunk/limits.py): worlds that parse but mean nothing
+    (HEADER + GOOD_UAV.replace("radius = 0.6", "radius = 500.0"),
+     "uav[0].radius: must be between 0.001 m and 30 m (0.1 of the region's shorter side), got 500"),
+    (HEADER + GOOD_UAV.replace("radius = 0.6", "radius = 1e-300"),
+     "uav[0].radius: must be between 0.001 m and 30 m (0.1 of the region's shorter side), got 1e-300"),
+    (HEADER.replace("[300.0, 300.0]", "[1e200, 1e200]") + GOOD_UAV,
+     "world.size: (1e+200, 1e+200) is beyond 1e+06 m (limits.MAX_COORDINATE_M: past it float arithmetic no "
+     "longer resolves the physics' steps)"),
+    (HEADER.replace("max_time = 120.0", "max_time = 120.0\ngoal_tolerance = 1000.0") + GOOD_UAV,
+     "world.goal_tolerance: must be between 0.001 m and the region's shorter side (300 m), got 1000"),
+    (HEADER + GOOD_UAV + "[[obstacle]]\npolygon = [[1e308, 1e308], [5e307, 1e308], [1e308, 5e307]]\n",
+     "obstacle[0].polygon[0]: (1e+308, 1e+308) is beyond 1e+06 m of the origin (limits.MAX_COORDINATE_M)"),
+    (HEADER + GOOD_UAV + "[[obstacle]]\ncircle = { center = [-2e6, 10.0], radius = 1.0 }\n",
+     "obstacle[0].circle.center: (-2e+06, 10) is beyond 1e+06 m (limits.MAX_COORDINATE_M: past it float "
+     "arithmetic no longer resolves the physics' steps)"),
+    (HEADER + GOOD_UAV.replace("start", 'name = "a\\u001b[2J"\nstart'),
+     "uav[0].name: must not contain control characters (found U+001B)"),
+    (HEADER + GOOD_UAV + "[[obstacle]]\npoints = [" + ", ".join(f"[{k % 100}.0, {k // 100}.5]" for k in range(10_001))
+     + "]\n", "obstacle[0].points: has 10,001 points, more than the 10,000 allowed (limits.MAX_POLYGON_VERTICES)"),
 ]
 
 
@@ -181,3 +200,38 @@ def test_placement_rejects_goal_inside_concave_notch_only_when_inside(write_worl
     u_shape = '[[obstacle]]\npolygon = [[100,100],[130,100],[130,130],[122,130],[122,108],[108,108],[108,130],[100,130]]\n'
     world = load_world(write_world(HEADER + GOOD_UAV.replace("[260.0, 150.0]", "[115.0, 120.0]") + u_shape))
     assert np.allclose(world.uavs[0].goal, (115.0, 120.0))
+
+
+def test_a_flight_beyond_its_budget_is_refused_before_anything_is_allocated(write_world):
+    from fepf_pymunk.limits import Budget, check_budget
+    world = load_world(write_world(HEADER.replace("max_time = 120.0", "max_time = 1e12") + GOOD_UAV))
+    with pytest.raises(InputError, match="world.max_time: .*20,000,000,000,000 control steps"):
+        check_budget(world)
+    check_budget(world, budget=Budget.lifted())  # lifted on purpose
+    fast = load_world(write_world(HEADER + GOOD_UAV.replace("speed = 7.2", "speed = 1e6")))
+    with pytest.raises(InputError, match=r"uav\[0\].speed: .*500,000 physics substeps"):
+        check_budget(fast)
+    many = load_world(write_world(HEADER.replace("max_time = 120.0", "max_time = 40000.0") + GOOD_UAV))
+    with pytest.raises(InputError, match="GiB"):
+        check_budget(many, budget=Budget(control_steps=1e9, record_bytes=1e6))
+    check_budget(many, record_every=100, budget=Budget(control_steps=1e9, record_bytes=1e6 * 1.01))
+
+
+def test_special_and_oversized_files_are_refused_without_reading(tmp_path, monkeypatch):
+    import os
+    from fepf_pymunk import schema
+    fifo = tmp_path / "w.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match="is not a regular file"):
+        load_world(fifo)  # would block forever if it were opened
+    with pytest.raises(InputError, match="is not a regular file"):
+        load_world("/dev/zero")
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    with pytest.raises(InputError, match="nested too deeply"):
+        load_world(deep)
+    big = tmp_path / "big.toml"
+    big.write_text("# " + "x" * 2000 + "\n")
+    monkeypatch.setattr(schema, "MAX_INPUT_BYTES", 1000)
+    with pytest.raises(InputError, match="more than the 1,000 read"):
+        load_world(big)

@@ -64,7 +64,8 @@ class GASettings:
 
     @property
     def elite(self) -> int:
-        return min(self.population, int(math.floor(self.elitism * self.population + 1e-9)))
+        # at least one elite when elitism > 0: at --population 4, 0.2 x 4 floors to 0 and the best could be lost
+        return min(self.population, max(int(self.elitism > 0), int(math.floor(self.elitism * self.population + 1e-9))))
 
 
 # --- operators (pure functions of their inputs and the generator) ------------------------
@@ -221,7 +222,7 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         if saved != identity:
             diff = sorted(k for k in set(saved) | set(identity) if saved.get(k) != identity.get(k))
             raise InputError(str(checkpoint), "identity", f"was written by a different run ({', '.join(diff)} "
-                                                          "differ); remove it or drop --resume")
+                                                          "differ); remove it or name another --checkpoint")
         rng = np.random.default_rng()
         rng.bit_generator.state = state.rng_state
     else:
@@ -377,8 +378,20 @@ def _main(args) -> int:
         raise InputError(args.out, "options", str(exc)) from None
     if args.workers is not None and args.workers < 1:
         raise InputError(args.out, "--workers", f"must be at least 1, got {args.workers}")
+    if args.seed < 0:
+        raise InputError(args.out, "--seed", f"must be a whole number >= 0, got {args.seed}")
     include = [load_params(p).genome for p in args.include]
-    checkpoint = args.checkpoint or out.with_suffix(".checkpoint.json")
+    checkpoint = Path(args.checkpoint or out.with_suffix(".checkpoint.json"))
+    if checkpoint.exists() and not args.resume:
+        raise InputError(str(checkpoint), "--resume", "a checkpoint of an earlier run is here: pass --resume to "
+                                                      "continue it, or remove it (or name another --checkpoint)")
+    if args.resume and not checkpoint.is_file():
+        raise InputError(str(checkpoint), "--resume", "no checkpoint to resume from (drop --resume to start afresh)")
+    for target, flag in ((out, "--out"), (checkpoint, "--checkpoint"), (out.with_suffix(".log.csv"), "--out"),
+                         (out.with_suffix(".convergence.png"), "--out")):
+        atomic.check_target(target, flag)
+    if args.video is not None:
+        atomic.check_target(args.video, "--video", folder=True)
     identity = {"worlds": [str(w) for w in args.world], "threshold": args.threshold, "seed": args.seed,
                 "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
     if design != Design() or time_weight or args.validate:  # runs of the paper design keep their old identity

@@ -20,6 +20,8 @@ from fepf_pymunk.simulation import Flight
 
 X264_PRESET = "ultrafast"  # encoding speed over file size (x264's fastest); any player opens the result
 X264_CRF = 23             # constant quality (lower is better)
+MAX_WIDTH_PX = 7680       # 8K: wider frames are refused
+MAX_FRAMES = 100_000      # a video of at most this many frames (55 min at 30 fps); see frame_budget
 X264_THREADS = 1          # one encoder thread: on a 2-core machine the drawing needs the other core
 
 
@@ -32,18 +34,25 @@ class VideoSettings:
     progress: bool = True
 
     def __post_init__(self):
-        if self.width < 16:
-            raise ValueError(f"width must be at least 16 px, got {self.width}")
+        if not 16 <= self.width <= MAX_WIDTH_PX:
+            raise ValueError(f"width must be 16 to {MAX_WIDTH_PX} px, got {self.width}")
         if not 1 <= self.fps <= 240:
             raise ValueError(f"fps must be in 1..240, got {self.fps}")
-        if not self.speedup > 0:
-            raise ValueError(f"speed-up must be > 0, got {self.speedup}")
+        if not (self.speedup > 0 and math.isfinite(self.speedup)):
+            raise ValueError(f"speed-up must be a finite number > 0, got {self.speedup}")
+
+    def frames_for(self, sim_time: float) -> int:
+        """Frames a flight of sim_time seconds renders to (what frame_times gives)."""
+        return int(math.floor(sim_time / (self.speedup / self.fps) + 1e-9)) + 2
 
 
 def frame_times(flight: Flight, settings: VideoSettings) -> np.ndarray:
-    """Simulated time of every frame: one per 1/fps of video, covering the whole flight."""
+    """Simulated time of every frame: one per 1/fps of video, and the flight's last moment."""
     step = settings.speedup / settings.fps
-    return np.arange(int(math.floor(flight.sim_time / step + 1e-9)) + 1) * step
+    times = np.arange(int(math.floor(flight.sim_time / step + 1e-9)) + 1) * step
+    if times[-1] < flight.sim_time - 1e-9:  # the last frame shows the end (the last arrival, the final count)
+        times = np.append(times, flight.sim_time)
+    return times
 
 
 def _raw_frames(surf):

@@ -1,0 +1,122 @@
+"""Command lines that must be refused in one line naming the right flag, before any work."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import hostile
+from conftest import ROOT
+
+HEAD_ON = str(ROOT / "tests" / "worlds" / "head-on.toml")
+PARAMS = str(ROOT / "fepf_pymunk" / "data" / "fepf-default.toml")
+
+REFUSED = [
+    (["run", HEAD_ON, "--controller", "epf", "--params", PARAMS], "--params"),
+    (["run", HEAD_ON, "--follow", "east"], "--follow"),
+    (["run", HEAD_ON, "--zoom", "5"], "--zoom"),
+    (["run", HEAD_ON, "--controller", "fepf", "--explain", "east@-5"], "--explain"),
+    (["run", HEAD_ON, "--controller", "fepf", "--explain", "east@nan"], "--explain"),
+    (["run", HEAD_ON, "--seed", "-1"], "--seed"),
+    (["run", HEAD_ON, "--compare", "epf,nope"], "--compare"),
+    (["run", HEAD_ON, "--video", "v.mp4", "--width", "100000"], "--width"),
+    (["run", HEAD_ON, "--video", "v.mp4", "--speedup", "inf"], "--speedup"),
+    (["run", HEAD_ON, "--video", "v.mp4", "--speedup", "0.001"], "--speedup"),
+    (["run", HEAD_ON, "--json", "/proc/fepf-nope/out.json"], "--json"),
+    (["run", HEAD_ON, "--json", "adir"], "--json"),
+    (["run", HEAD_ON, "--plot", "plot.jpg"], "--plot"),
+    (["run", HEAD_ON, "--snapshot", "s.png@1e9"], "--snapshot"),
+    (["matrix", HEAD_ON, "--controllers", "apf,bogus"], "--controllers"),
+    (["generate", "--uavs", "4", "--seed", "-1", "-o", "g.toml"], "--seed"),
+    (["generate", "--uavs", "4", "--seed", "1", "-o", f"{HEAD_ON}/g.toml"], "--out"),
+    (["picture", HEAD_ON, "-o", "adir"], "--out"),
+    (["compare", "--workers", "0", "--out", "c"], "--workers"),
+    (["compare", "--workers", "-2", "--out", "c"], "--workers"),
+    (["compare", "--cases", "0", "--out", "c"], "--cases"),
+    (["compare", "--out", HEAD_ON], "--out"),
+    (["contacts", ".", "--workers", "0", "--out", "x.csv"], "--workers"),
+]
+
+
+@pytest.mark.parametrize("argv, flag", REFUSED, ids=[" ".join(a[2:] if a[0] == "run" else a) for a, _ in REFUSED])
+def test_refused_in_one_line_naming_the_flag(tmp_path, argv, flag):
+    res = hostile.execute(hostile.Example("cli", argv), tmp_path, 120)
+    assert res.outcome == "clean error", (res.outcome, res.detail, res.stderr)
+    assert f": {flag}:" in res.stderr, res.stderr
+    assert "flying" not in res.stderr
+
+
+def test_run_refuses_before_flying(tmp_path):
+    """The controller list is checked before the first flight: no table is printed."""
+    res = hostile.execute(hostile.Example("cli", ["run", HEAD_ON, "--compare", "epf,nope"]), tmp_path, 120)
+    assert not (tmp_path / ".stdout").read_text()
+
+
+def test_lift_limits_flies_what_the_budget_refuses(tmp_path):
+    text = Path(HEAD_ON).read_text().replace("max_time = 120.0", "max_time = 60000.01")
+    files = {"long.toml": ("toml", text)}   # 1,200,001 control steps
+    refused = hostile.execute(hostile.Example("cli", ["run", "long.toml", "--controller", "epf", "--quiet"], files), tmp_path / "a", 120)
+    lifted = hostile.execute(hostile.Example("cli", ["run", "long.toml", "--controller", "epf", "--quiet", "--lift-limits"], files),
+                             tmp_path / "b", 120)
+    assert refused.outcome == "clean error" and "--lift-limits" in refused.stderr
+    assert lifted.outcome == "correct run"  # both UAVs arrive in 30 s: the limit was on the bound, not the flight
+
+
+def test_ga_refuses_to_overwrite_a_checkpoint_and_to_resume_from_nothing(tmp_path):
+    world = str(ROOT / "tests" / "worlds" / "head-on.toml")
+    base = ["--world", world, "--seed", "1", "--population", "4", "--generations", "1", "--workers", "1",
+            "--out", "t.toml", "--quiet"]
+    missing = hostile.execute(hostile.Example("ga", base + ["--resume"]), tmp_path, 300)
+    assert missing.outcome == "clean error" and "--resume" in missing.stderr
+    (tmp_path / "t.checkpoint.json").write_text("{}")
+    again = hostile.execute(hostile.Example("ga", base), tmp_path, 300)
+    assert again.outcome == "clean error" and "--resume" in again.stderr
+    assert (tmp_path / "t.checkpoint.json").read_text() == "{}"
+
+
+def test_workers_die_with_their_parent(tmp_path):
+    """A SIGKILLed parent leaves no worker behind (PR_SET_PDEATHSIG, or the polling thread)."""
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, sys, time\n"
+        f"sys.path.insert(0, {str(ROOT)!r})\n"
+        "from tuning.executors import ProcessMap\n"
+        "from tests_helpers_pid import pid\n"
+        "m = ProcessMap(2)\n"
+        "print(' '.join(sorted(set(str(p) for p in m(pid, range(8))))), flush=True)\n"
+        "time.sleep(600)\n")
+    (tmp_path / "tests_helpers_pid.py").write_text("import os, time\ndef pid(_):\n    time.sleep(0.2)\n    return os.getpid()\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path,
+                            env=dict(os.environ, PYTHONPATH=str(tmp_path)))
+    workers = [int(p) for p in proc.stdout.readline().split()]
+    assert workers and proc.pid not in workers
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 10
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in workers if _alive(p)]
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_stale_temporary_is_removed_by_the_next_write(tmp_path):
+    from fepf_pymunk import atomic
+    stale = tmp_path / ".flight.abc123.tmp.mp4"
+    stale.write_bytes(b"half")
+    atomic.write_bytes(tmp_path / "flight.mp4", b"whole")
+    assert not stale.exists() and (tmp_path / "flight.mp4").read_bytes() == b"whole"
