@@ -13,12 +13,16 @@ Target: the engine at least 1,000x faster per evaluation.
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from fepf_pymunk.controllers.kernel import infer_many, pack_fuzzy
 from fepf_pymunk.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
-from fepf_pymunk.oracle import skfuzzy_simulation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracle import skfuzzy_simulation  # noqa: E402  (tests/oracle.py: scikit-fuzzy, the test oracle)
 
 BATCH = 10_000
 ROUNDS = 5

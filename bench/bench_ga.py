@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk.world import load_world
-from tuning.executors import ProcessMap, SerialMap
+from fepf_pymunk.executors import ProcessMap, SerialMap
 from tuning.fitness import Penalties, evaluate
 from tuning.ga import GASettings, random_genome
 

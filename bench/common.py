@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
+from fepf_pymunk.world import Circle, Polygon, UavSpec, WorldSpec
 
 
 def random_world(n_uavs: int, n_obstacles: int = 10, seed: int = 0, size: float = 300.0,
@@ -26,10 +26,10 @@ def random_world(n_uavs: int, n_obstacles: int = 10, seed: int = 0, size: float 
         x, y = c + r * np.cos(a), c + r * np.sin(a)
         s = rng.uniform(3, 8)
         if k % 2:
-            obstacles.append(ObstacleSpec(f"obs{k}", "circle", center=(float(x), float(y)), radius=float(s)))
+            obstacles.append(Circle(f"obs{k}", center=(float(x), float(y)), radius=float(s)))
         else:
             box = ((x - s, y - s), (x + s, y - s), (x + s, y + s), (x - s, y + s))
-            obstacles.append(ObstacleSpec(f"obs{k}", "polygon", vertices=tuple((float(p), float(q)) for p, q in box)))
+            obstacles.append(Polygon(f"obs{k}", vertices=tuple((float(p), float(q)) for p, q in box)))
     return WorldSpec(f"bench-{n_uavs}", (size, size), 0.05, max_time, 1.0, tuple(uavs), tuple(obstacles))
 
 

@@ -21,10 +21,15 @@ def _seed(value: int, source: str, flag: str = "--seed") -> int:
     return value
 
 
+def comma_list(spec: str) -> list[str]:
+    """The items of a comma-separated option, blanks dropped (the one parser of such lists)."""
+    return [item.strip() for item in spec.split(",") if item.strip()]
+
+
 def _controller_names(spec: str, source: str, flag: str) -> list[str]:
     """Comma-separated controller names, every one checked before anything flies."""
     from fepf_pymunk.controllers import CONTROLLERS
-    names = [c.strip() for c in spec.split(",") if c.strip()]
+    names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
     unknown = [c for c in names if c not in CONTROLLERS]
@@ -37,6 +42,17 @@ def _workers(value: int | None, source: str) -> int | None:
     if value is not None and value < 1:
         raise InputError(source, "--workers", f"must be at least 1 (leave it out for one per core), got {value}")
     return value
+
+
+def _mapper(workers: int | None, dask_scheduler: str | None, source: str):
+    """The pluggable map (fepf_pymunk.executors) for compare, contacts and the GA: a
+    cluster that cannot be reached is one line, like any bad input."""
+    from fepf_pymunk.executors import make_map
+    _workers(workers, source)
+    try:
+        return make_map(workers, dask_scheduler)
+    except (RuntimeError, OSError, TimeoutError) as exc:
+        raise InputError(dask_scheduler or source, "--dask-scheduler", str(exc) or type(exc).__name__) from None
 
 
 def _cmd_validate(args) -> int:
@@ -96,7 +112,9 @@ def _cmd_run(args) -> int:
     check_budget(world, record_every=args.record_every, budget=budget)
     video = _video_settings(args, world)
     snapshot_path, snapshot_t = _snapshot(args, world)
-    flights, summaries, probe = [], [], None
+    flights: list = []
+    summaries: list[dict] = []
+    probe = None
     for name in names:
         rng = np.random.default_rng(args.seed)
         controller = build_controller(name, world, args.params if name == "fepf" else None, rng)
@@ -269,16 +287,15 @@ def _cmd_compare(args) -> int:
     from fepf_pymunk.paperworlds import shapes_world
     from fepf_pymunk.report import write_report
     from fepf_pymunk.simulation import fly
-    from tuning.executors import make_map
     atomic.check_target(args.out, "--out", folder=True)
     _workers(args.workers, args.out)
     _seed(args.seed, args.out)
     if args.paper:
-        controllers, uavs, cases, seed = list(PAPER["controllers"]), list(PAPER["uavs"]), PAPER["cases"], PAPER["seed"]
+        controllers, uavs, cases, seed = list(PAPER.controllers), list(PAPER.uavs), PAPER.cases, PAPER.seed
     else:
-        controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+        controllers = comma_list(args.controllers)
         try:
-            uavs = [int(n) for n in args.uavs.split(",") if n.strip()]
+            uavs = [int(n) for n in comma_list(args.uavs)]
         except ValueError:
             raise InputError(args.out, "--uavs", f"must be comma-separated whole numbers, got {args.uavs!r}") from None
         cases, seed = args.cases, args.seed
@@ -288,7 +305,7 @@ def _cmd_compare(args) -> int:
         raise InputError(args.out, "--cases", f"must be at least 1, got {cases}")
     controllers = _controller_names(",".join(controllers), args.out, "--controllers")
     out = Path(args.out)
-    mapper = make_map(args.workers, args.dask_scheduler)
+    mapper = _mapper(args.workers, args.dask_scheduler, args.out)
     try:
         rows = run_compare(controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
     finally:
@@ -306,7 +323,6 @@ def _cmd_contacts(args) -> int:
     from fepf_pymunk import atomic
     from fepf_pymunk.compare import case_path, read_rows
     from fepf_pymunk.safety import fly_case_contacts, summary, write_rows
-    from tuning.executors import make_map
     atomic.check_target(args.out, "--out", suffixes=(".csv",))
     _workers(args.workers, args.out)
     folder = Path(args.folder)
@@ -316,7 +332,7 @@ def _cmd_contacts(args) -> int:
     wanted = _controller_names(args.controllers, str(csv_path), "--controllers")
     rows = [r for r in read_rows(csv_path) if r["controller"] in wanted and r["contacts"] > 0]
     tasks = [(r["controller"], r["uavs"], r["case"], str(case_path(folder, r["uavs"], r["case"]))) for r in rows]
-    mapper = make_map(args.workers)
+    mapper = _mapper(args.workers, None, args.out)
     try:
         found = [row for batch in mapper(fly_case_contacts, tasks) for row in batch]
     finally:

@@ -16,6 +16,7 @@ import csv
 import io
 import time
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 from fepf_pymunk import atomic
@@ -25,7 +26,17 @@ from fepf_pymunk.progress import Progress
 from fepf_pymunk.world import load_world, parse_world
 from fepf_pymunk.worldfile import format_world
 
-PAPER = {"controllers": ("epf", "fepf1", "fepf2"), "uavs": (4, 6, 8, 10, 12, 14), "cases": 100, "seed": 0}
+@dataclass(frozen=True)
+class Protocol:
+    """A comparison: who flies, how many UAVs, how many cases of each, the generator seed."""
+
+    controllers: tuple[str, ...]
+    uavs: tuple[int, ...]
+    cases: int
+    seed: int
+
+
+PAPER = Protocol(controllers=("epf", "fepf1", "fepf2"), uavs=(4, 6, 8, 10, 12, 14), cases=100, seed=0)
 OBSTACLES_PER_CASE = 6
 COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_separation_m", "contacts",
            "threshold_violations", "all_arrived", "arrived", "makespan_s", "flowtime_s", "sim_time_s", "wall_seconds")
@@ -99,7 +110,7 @@ def write_rows(path: Path, rows: list[dict]) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
-    order = {}
+    order: dict[str, int] = {}
     for r in sorted(rows, key=lambda r: (r["uavs"], r["case"], order.setdefault(r["controller"], len(order)))):
         w.writerow(r)
     atomic.write_text(path, buf.getvalue())

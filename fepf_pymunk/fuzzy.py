@@ -38,6 +38,9 @@ class Partition:
     c: float
     hi: float
     low_top: float | None = None  # where term 0 reaches 1; None means lo (a shoulder)
+    # derived once in __post_init__ (not arguments): the memberships' slopes, the centroid's clip constants
+    _slopes: tuple[float, float, float] = field(init=False, repr=False, compare=False, default=(0.0, 0.0, 0.0))
+    _clip: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self):
         for key in ("lo", "a", "b", "c", "hi"):
@@ -69,7 +72,7 @@ class Partition:
         up1 = (x - self.a) * rise1
         up2 = (x - self.b) * rise2
         low = 1.0 - up1
-        if self.low_top > self.lo:
+        if self.low_top is not None and self.low_top > self.lo:
             low = np.minimum(low, (x - self.lo) * rise0)
         out = np.stack([low, np.minimum(up1, 1.0 - up2), up2], axis=-1)
         return np.minimum(np.maximum(out, 0.0), 1.0)

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.geometry import convex_hull
-from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
+from fepf_pymunk.world import Polygon, UavSpec, WorldSpec
 
 SPEED_RANGE_MPS = (6.5, 7.5)   # the paper's speeds
 RADIUS_RANGE_M = (0.2, 0.6)    # the paper's radii
@@ -99,8 +99,8 @@ def _uavs(n: int, rng: np.random.Generator, s: GeneratorSettings) -> list[UavSpe
                 y0 = depth_start if side == 2 else s.size - depth_start
                 y1 = s.size - depth_goal if side == 2 else depth_goal
                 start, goal = (along_start, y0), (along_goal, y1)
-            start = tuple(round(v, DIGITS) for v in start)
-            goal = tuple(round(v, DIGITS) for v in goal)
+            start = (round(start[0], DIGITS), round(start[1], DIGITS))
+            goal = (round(goal[0], DIGITS), round(goal[1], DIGITS))
             if starts.clear_of(start, s.min_spacing) and goals.clear_of(goal, s.min_spacing) and \
                goals.clear_of(start, s.min_spacing) and starts.clear_of(goal, s.min_spacing):
                 break
@@ -193,7 +193,7 @@ def _too_close(centroid: np.ndarray, radius: float, centres: np.ndarray, radii: 
     return any(np.linalg.norm(centroid - centres[j]) - radius - radii[j] < gap for j in near)
 
 
-def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: GeneratorSettings) -> list[ObstacleSpec]:
+def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: GeneratorSettings) -> list[Polygon]:
     kinds = ("triangle", "rectangle", "convex") + (("u-shape", "l-shape") if s.concave else ())
     placed_centre = np.zeros((k, 2))   # centroids and bounding radii of the obstacles placed so far
     placed_radius = np.zeros(k)
@@ -222,7 +222,7 @@ def _obstacles(k: int, uavs: list[UavSpec], rng: np.random.Generator, s: Generat
             raise ValueError(f"cannot place {k} obstacles {s.min_obstacle_gap:g} m apart clear of the UAVs' "
                              "starts, goals and straight paths")
         placed_centre[n], placed_radius[n] = centroid, radius
-        obstacles.append(ObstacleSpec(f"{kind}{n + 1}", "polygon", vertices=tuple(map(tuple, pts.tolist()))))
+        obstacles.append(Polygon(f"{kind}{n + 1}", vertices=tuple(map(tuple, pts.tolist()))))
     return obstacles
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -91,6 +92,7 @@ DESIGNS = {"paper": Design(), "safe": Design(SAFE_REPULSIVE_MAX, True, True)}
 # Table II's free cells as (row, column): rows OBSDIST Close, Medium (Far is fixed Zero),
 # columns ANGDIFF Small, Medium, Large; the gene of cell (i, j) is TABLE_II[i][j]
 _TABLE_II_FREE = [(i, j) for i in range(2) for j in range(3)]
+_TABLE_II_GENE = {(i, j): cast(int, TABLE_II[i][j]) for i, j in _TABLE_II_FREE}   # cell -> gene number P(k)
 
 
 def monotone_repulsion(genome: np.ndarray) -> np.ndarray:
@@ -101,12 +103,12 @@ def monotone_repulsion(genome: np.ndarray) -> np.ndarray:
     g = np.array(genome, dtype=float)
     table = np.ones((3, 3))
     for i, j in _TABLE_II_FREE:
-        table[i, j] = g[TABLE_II[i][j] - 1]
+        table[i, j] = g[_TABLE_II_GENE[i, j] - 1]
     for i in (1, 0):          # from the farthest free row inward
         for j in (2, 1, 0):   # from the largest ANGDIFF column toward head-on
             table[i, j] = max(table[i, j], table[i + 1, j], table[i, j + 1] if j < 2 else 1.0)
     for i, j in _TABLE_II_FREE:
-        g[TABLE_II[i][j] - 1] = table[i, j]
+        g[_TABLE_II_GENE[i, j] - 1] = table[i, j]
     return g
 
 

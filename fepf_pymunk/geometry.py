@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 EPS = 1e-9  # [m] coordinates closer than this are the same point
+DENSE_PAIRS = 256  # up to this many candidate pairs, comparing every pair is cheaper than a k-d tree or a grid
 
 
 def norm2(v: np.ndarray) -> np.ndarray:

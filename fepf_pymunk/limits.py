@@ -45,6 +45,15 @@ class Budget:
         return cls(math.inf, math.inf, math.inf)
 
 
+def in_range(t, key: str, v: tuple[float, float]) -> tuple[float, float]:
+    """A point or size of table ``t`` (schema.Table) within MAX_COORDINATE_M, where float64
+    resolves 1e-10 m; else t's error naming the key."""
+    if max(abs(v[0]), abs(v[1])) > MAX_COORDINATE_M:
+        raise t.error(key, f"({v[0]:g}, {v[1]:g}) is beyond {MAX_COORDINATE_M:g} m (limits.MAX_COORDINATE_M: "
+                           "past it float arithmetic no longer resolves the physics' steps)")
+    return v
+
+
 def _count(x: float) -> str:
     return f"{x:,.0f}" if x < 1e15 else f"{x:.3g}"
 

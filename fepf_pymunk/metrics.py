@@ -68,7 +68,6 @@ def summarize(flight: Flight) -> dict:
         "contacts": [{"time_s": _num(c.time), "a": c.a, "b": c.b} for c in flight.contacts],
         "exits": [{"time_s": _num(e.time), "uav": e.uav} for e in flight.exits],
     }
-    summary.update(flight.extra)
     return summary
 
 

@@ -32,13 +32,15 @@ class ObstacleSet:
 
     @classmethod
     def from_specs(cls, specs: Sequence["ObstacleSpec"]) -> "ObstacleSet":
-        circles = [k for k, s in enumerate(specs) if s.kind == "circle"]
-        polys = [k for k, s in enumerate(specs) if s.kind != "circle"]
+        discs = [s.disc() for s in specs]   # a kind is steered by as an exact disc, or by its hull
+        circles = [k for k, d in enumerate(discs) if d is not None]
+        polys = [k for k, d in enumerate(discs) if d is None]
         bc = np.zeros((len(specs), 2))
         br = np.zeros(len(specs))
         for k, s in enumerate(specs):
-            if s.kind == "circle":
-                bc[k], br[k] = s.center, s.radius
+            disc = discs[k]
+            if disc is not None:
+                bc[k], br[k] = disc
             else:
                 hull = s.hull()
                 bc[k] = hull.mean(axis=0)
@@ -46,8 +48,8 @@ class ObstacleSet:
         return cls(
             names=tuple(s.name for s in specs),
             circle_index=np.array(circles, dtype=int),
-            circle_center=np.array([specs[k].center for k in circles], dtype=float).reshape(-1, 2),
-            circle_radius=np.array([specs[k].radius for k in circles], dtype=float),
+            circle_center=np.array([d[0] for d in discs if d is not None], dtype=float).reshape(-1, 2),
+            circle_radius=np.array([d[1] for d in discs if d is not None], dtype=float),
             polygon_index=np.array(polys, dtype=int),
             outlines=PolygonBatch.of([specs[k].outline() for k in polys]),
             hulls=PolygonBatch.of([specs[k].hull() for k in polys]),

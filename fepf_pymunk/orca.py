@@ -21,14 +21,13 @@ checked after every step.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from fepf_pymunk.geometry import ccw, norm2
+from fepf_pymunk.geometry import norm2
 from fepf_pymunk.physics import Contact
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
@@ -49,12 +48,7 @@ class OrcaParams:
 
 
 def _polygon(o) -> np.ndarray:
-    if o.kind == "circle":
-        n = CIRCLE_SIDES
-        t = np.arange(n) * 2 * math.pi / n
-        r = o.radius / math.cos(math.pi / n)  # circumscribed: the polygon contains the circle
-        return np.asarray(o.center) + r * np.stack([np.cos(t), np.sin(t)], axis=1)
-    return ccw(o.hull())
+    return o.steering_polygon(CIRCLE_SIDES)  # a circle: the circumscribed CIRCLE_SIDES-gon
 
 
 def inflate(poly: np.ndarray, pad: float) -> np.ndarray:
@@ -217,10 +211,12 @@ class OrcaPilot:
         pref = np.zeros_like(obs.positions)
         if self._routes is None:
             self._routes = {}
+        engine = self.engine
+        assert engine is not None, "make_engine builds the ORCA space before the first step"
         for i in np.flatnonzero(obs.active):
             planned = self._routes.get(int(i))
             if planned is None or obs.time - planned[0] >= self.params.replan_s - 1e-9:
-                planned = (obs.time, self.engine.waypoint(int(i), obs.goals[i]))
+                planned = (obs.time, engine.waypoint(int(i), obs.goals[i]))
                 self._routes[int(i)] = planned
             target = planned[1]
             d = target - obs.positions[i]

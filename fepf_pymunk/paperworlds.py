@@ -15,7 +15,7 @@ import numpy as np
 
 from fepf_pymunk import atomic
 from fepf_pymunk.generator import RADIUS_RANGE_M, SPEED_RANGE_MPS
-from fepf_pymunk.world import ObstacleSpec, UavSpec, WorldSpec
+from fepf_pymunk.world import Circle, PointCloud, Polygon, UavSpec, WorldSpec
 from fepf_pymunk.worldfile import format_world
 
 TRAINING_SEED = 5
@@ -44,13 +44,13 @@ def training() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 70.0), (262.0, 70.0)), ("UAV2", (30.0, 110.0), (270.0, 200.0)),
               ("UAV3", (20.0, 250.0), (280.0, 250.0)), ("UAV4", (30.0, 200.0), (270.0, 110.0))]
     obstacles = (
-        ObstacleSpec("aligned", "circle", center=(100.0, 70.0), radius=12.0),
-        ObstacleSpec("beside-goal", "circle", center=(262.0, 78.0), radius=5.0),
-        ObstacleSpec("block-north", "circle", center=(150.0, 258.15), radius=8.0),
-        ObstacleSpec("block-south", "circle", center=(150.0, 241.85), radius=8.0),
-        ObstacleSpec("west-tower", "circle", center=(90.0, 155.0), radius=8.0),
-        ObstacleSpec("east-tower", "circle", center=(210.0, 155.0), radius=8.0),
-        ObstacleSpec("depot", "polygon", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
+        Circle("aligned", center=(100.0, 70.0), radius=12.0),
+        Circle("beside-goal", center=(262.0, 78.0), radius=5.0),
+        Circle("block-north", center=(150.0, 258.15), radius=8.0),
+        Circle("block-south", center=(150.0, 241.85), radius=8.0),
+        Circle("west-tower", center=(90.0, 155.0), radius=8.0),
+        Circle("east-tower", center=(210.0, 155.0), radius=8.0),
+        Polygon("depot", vertices=((140.0, 118.0), (160.0, 118.0), (160.0, 130.0), (140.0, 130.0))),
     )
     notes = {
         "UAV1": "UAV1 meets an obstacle exactly on its straight path (local minimum), then a goal beside an obstacle (GNRON)",
@@ -76,14 +76,14 @@ def training_polygons() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 230.0), (262.0, 230.0)), ("UAV2", (30.0, 190.0), (270.0, 100.0)),
               ("UAV3", (20.0, 50.0), (280.0, 50.0)), ("UAV4", (30.0, 100.0), (270.0, 190.0))]
     obstacles = (
-        ObstacleSpec("aligned-diamond", "polygon", vertices=((88.0, 230.0), (100.0, 218.0), (112.0, 230.0), (100.0, 242.0))),
-        ObstacleSpec("beside-goal-triangle", "polygon", vertices=((256.0, 225.0), (268.0, 225.0), (262.0, 218.5))),
-        ObstacleSpec("block-north-box", "polygon", vertices=((142.0, 50.15), (158.0, 50.15), (158.0, 64.0), (142.0, 64.0))),
-        ObstacleSpec("block-south-box", "polygon", vertices=((142.0, 36.0), (158.0, 36.0), (158.0, 49.85), (142.0, 49.85))),
-        ObstacleSpec("west-pentagon", "points", vertices=((90.0, 153.0), (97.6, 147.5), (94.7, 138.5), (85.3, 138.5),
+        Polygon("aligned-diamond", vertices=((88.0, 230.0), (100.0, 218.0), (112.0, 230.0), (100.0, 242.0))),
+        Polygon("beside-goal-triangle", vertices=((256.0, 225.0), (268.0, 225.0), (262.0, 218.5))),
+        Polygon("block-north-box", vertices=((142.0, 50.15), (158.0, 50.15), (158.0, 64.0), (142.0, 64.0))),
+        Polygon("block-south-box", vertices=((142.0, 36.0), (158.0, 36.0), (158.0, 49.85), (142.0, 49.85))),
+        PointCloud("west-pentagon", vertices=((90.0, 153.0), (97.6, 147.5), (94.7, 138.5), (85.3, 138.5),
                                                           (82.4, 147.5))),
-        ObstacleSpec("east-trapezoid", "polygon", vertices=((202.0, 137.0), (218.0, 137.0), (214.0, 152.0), (206.0, 152.0))),
-        ObstacleSpec("u-facing-uav4", "polygon", vertices=((110.0, 124.0), (130.0, 124.0), (130.0, 144.0),
+        Polygon("east-trapezoid", vertices=((202.0, 137.0), (218.0, 137.0), (214.0, 152.0), (206.0, 152.0))),
+        Polygon("u-facing-uav4", vertices=((110.0, 124.0), (130.0, 124.0), (130.0, 144.0),
                                                            (110.0, 144.0), (110.0, 139.0), (124.0, 139.0),
                                                            (124.0, 129.0), (110.0, 129.0))),
     )
@@ -114,10 +114,10 @@ def training_faces() -> tuple[WorldSpec, str, dict[str, str]]:
     routes = [("UAV1", (20.0, 250.0), (280.0, 250.0)), ("UAV2", (20.0, 168.0), (280.0, 160.0)),
               ("UAV3", (20.0, 100.0), (262.0, 100.0)), ("UAV4", (20.0, 40.0), (280.0, 40.0))]
     obstacles = (
-        ObstacleSpec("wall-across", "polygon", vertices=((140.0, 232.0), (146.0, 232.0), (146.0, 268.0), (140.0, 268.0))),
-        ObstacleSpec("slab-along", "polygon", vertices=((120.0, 160.0), (180.0, 160.0), (180.0, 172.0), (120.0, 172.0))),
-        ObstacleSpec("face-behind-goal", "polygon", vertices=((265.0, 85.0), (271.0, 85.0), (271.0, 115.0), (265.0, 115.0))),
-        ObstacleSpec("notch-facing-uav4", "polygon", vertices=((130.0, 22.0), (160.0, 22.0), (160.0, 58.0), (130.0, 58.0),
+        Polygon("wall-across", vertices=((140.0, 232.0), (146.0, 232.0), (146.0, 268.0), (140.0, 268.0))),
+        Polygon("slab-along", vertices=((120.0, 160.0), (180.0, 160.0), (180.0, 172.0), (120.0, 172.0))),
+        Polygon("face-behind-goal", vertices=((265.0, 85.0), (271.0, 85.0), (271.0, 115.0), (265.0, 115.0))),
+        Polygon("notch-facing-uav4", vertices=((130.0, 22.0), (160.0, 22.0), (160.0, 58.0), (130.0, 58.0),
                                                                (148.0, 40.0))),
     )
     notes = {
@@ -139,11 +139,11 @@ def shapes() -> tuple[WorldSpec, str, dict[str, str]]:
               ("UAV3", (60.0, 20.0), (70.0, 280.0)), ("UAV4", (240.0, 280.0), (230.0, 20.0))]
     uavs = _uavs(routes, SHAPES_SEED)
     obstacles = (
-        ObstacleSpec("trapezoid", "polygon", vertices=((135.0, 58.0), (165.0, 58.0), (158.0, 78.0), (142.0, 78.0))),
-        ObstacleSpec("u-shape", "polygon", vertices=((140.0, 221.0), (170.0, 221.0), (170.0, 251.0), (140.0, 251.0),
+        Polygon("trapezoid", vertices=((135.0, 58.0), (165.0, 58.0), (158.0, 78.0), (142.0, 78.0))),
+        Polygon("u-shape", vertices=((140.0, 221.0), (170.0, 221.0), (170.0, 251.0), (140.0, 251.0),
                                                      (140.0, 243.0), (162.0, 243.0), (162.0, 229.0), (140.0, 229.0))),
-        ObstacleSpec("parallelogram", "polygon", vertices=((55.0, 140.0), (70.0, 140.0), (78.0, 162.0), (63.0, 162.0))),
-        ObstacleSpec("rectangle", "polygon", vertices=((226.0, 142.0), (246.0, 142.0), (246.0, 156.0), (226.0, 156.0))),
+        Polygon("parallelogram", vertices=((55.0, 140.0), (70.0, 140.0), (78.0, 162.0), (63.0, 162.0))),
+        Polygon("rectangle", vertices=((226.0, 142.0), (246.0, 142.0), (246.0, 156.0), (226.0, 156.0))),
     )
     world = WorldSpec("shapes", (300.0, 300.0), 0.05, 120.0, 1.0, uavs, obstacles)
     header = f"""The various-shapes testing scenario (the paper's Figs. 6 and 9, Sec. 4.1.2, Table V).

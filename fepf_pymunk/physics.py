@@ -35,7 +35,6 @@ import pymunk.batch as batch
 from numba import njit
 from pymunk._chipmunk import lib as _cp  # the compiled Chipmunk pymunk itself calls
 
-from fepf_pymunk.geometry import triangulate
 from fepf_pymunk.world import WorldSpec
 
 UAV_MASS_KG = 1.0             # [kg] a small commercial quadcopter
@@ -193,8 +192,8 @@ class _BatchCalls:
                  read_buffer: batch.Buffer):
         self.space, self.force_buffer, self.velocity_buffer, self.read_buffer = \
             space, force_buffer, velocity_buffer, read_buffer
-        self._view = None
-        self._view_key = None
+        self._view: np.ndarray | None = None
+        self._view_key: tuple | None = None
         try:
             from pymunk._chipmunk import ffi
 
@@ -248,6 +247,7 @@ class _BatchCalls:
         if self._view_key != key:  # another row count, or pymunk grew its array
             self._view_key = key
             self._view = np.frombuffer(self.read_buffer.float_buf(), dtype=float).reshape(-1, stride)
+        assert self._view is not None
         return self._view
 
 
@@ -302,12 +302,12 @@ class AirSpace:
             self.shapes.append(shape)
             self._owner[shape] = i
         for k, o in enumerate(world.obstacles):
-            for shape in self._obstacle_shapes(o):
-                shape.collision_type = OBSTACLE_TYPE
-                shape.elasticity = 0.0
-                shape.friction = 0.0
-                self.space.add(shape)
-                self._owner[shape] = -1 - k
+            for piece in self._obstacle_shapes(o):
+                piece.collision_type = OBSTACLE_TYPE
+                piece.elasticity = 0.0
+                piece.friction = 0.0
+                self.space.add(piece)
+                self._owner[piece] = -1 - k
         self.space.on_collision(UAV_TYPE, UAV_TYPE, begin=self._begin, separate=self._separate)
         self.space.on_collision(UAV_TYPE, OBSTACLE_TYPE, begin=self._begin, separate=self._separate)
         # the members, in the order pymunk lists its bodies (added ones last; a removed one's
@@ -327,12 +327,10 @@ class AirSpace:
 
     def _obstacle_shapes(self, o) -> list[pymunk.Shape]:
         static = self.space.static_body
-        if o.kind == "circle":
-            return [pymunk.Circle(static, o.radius, offset=o.center)]
-        outline = o.outline()
-        if o.kind == "points":  # a point cloud is its convex hull
-            return [pymunk.Poly(static, [tuple(p) for p in outline])]
-        return [pymunk.Poly(static, [tuple(p) for p in tri]) for tri in triangulate(outline)]
+        disc = o.disc()
+        if disc is not None:
+            return [pymunk.Circle(static, disc[1], offset=disc[0])]
+        return [pymunk.Poly(static, [tuple(p) for p in piece]) for piece in o.convex_pieces()]
 
     # --- contacts -------------------------------------------------------------
     def _key(self, arbiter: pymunk.Arbiter) -> tuple[int, int]:

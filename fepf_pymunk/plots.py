@@ -1,18 +1,29 @@
-"""Figures drawn with matplotlib's Agg backend (no display): membership functions for now."""
+"""Figures as PNG files: membership functions, trajectories, world pictures (and, through
+``figure`` and ``save``, the report's and the GA's).
+
+Figures are ``matplotlib.figure.Figure`` objects, never pyplot's: importing this module
+chooses no backend and changes none (a user's interactive session keeps its own), nothing
+opens a window, and nothing needs closing.
+"""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from fepf_pymunk import atomic
+from fepf_pymunk.fuzzy import Partition
+from fepf_pymunk.genome import attractive_fis, repulsive_fis
 
-from fepf_pymunk import atomic  # noqa: E402
-from fepf_pymunk.fuzzy import Partition  # noqa: E402
-from fepf_pymunk.genome import attractive_fis, repulsive_fis  # noqa: E402
+
+def figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float]) -> tuple[Figure, Any]:
+    """A constrained-layout figure and its axes (one, or an array like pyplot's subplots)."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(nrows, ncols)
 
 X_LABELS = {"GOALDIST": "GOALDIST [m]", "VELDIFF": "VELDIFF [m/s]", "m_a": "attractive magnitude m_a",
             "OBSDIST": "OBSDIST [m]", "ANGDIFF": "ANGDIFF [deg]", "m_r": "repulsive magnitude m_r"}
@@ -40,7 +51,7 @@ def plot_memberships(genome, path, title: str = "FEPF membership functions", rep
     """The figure the paper's Fig. 3 would be: all six variables of both systems."""
     fis1 = attractive_fis(genome)
     fis2 = repulsive_fis(genome) if repulsive_max is None else repulsive_fis(genome, repulsive_max)
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), constrained_layout=True)
+    fig, axes = figure(2, 3, figsize=(13, 6.5))
     goal, vel = fis1.inputs
     dist, ang = fis2.inputs
     # distances are shown to a little past the last corner: the rest of the universe is flat
@@ -60,10 +71,9 @@ LINESTYLES = ("-", "--", "-.", ":")
 
 
 def save(fig, path, dpi: int = 110) -> None:
-    """Write a figure as PNG through a temporary file and close it."""
+    """Write a figure as PNG through a temporary file (never half-written)."""
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
-    plt.close(fig)
 
 
 def _finish(fig, ax, world, title: str, path, dpi: int = 110) -> None:
@@ -78,14 +88,29 @@ def _finish(fig, ax, world, title: str, path, dpi: int = 110) -> None:
     save(fig, path, dpi)
 
 
+class AxesCanvas:
+    """obstacle_kinds.Canvas on a matplotlib Axes: every kind draws itself through it."""
+
+    def __init__(self, ax):
+        self.ax = ax
+
+    def disc(self, center, radius) -> None:
+        from matplotlib.patches import Circle
+        self.ax.add_patch(Circle(center, radius, color="0.55", zorder=1))
+
+    def solid(self, points) -> None:
+        from matplotlib.patches import Polygon
+        self.ax.add_patch(Polygon(points, closed=True, color="0.55", zorder=1))
+
+    def hull(self, points) -> None:
+        from matplotlib.patches import Polygon
+        self.ax.add_patch(Polygon(points, closed=True, fill=False, ls="--", lw=0.8, ec="0.25", zorder=1))
+
+
 def _draw_obstacles(ax, world) -> None:
-    from matplotlib.patches import Circle, Polygon
+    canvas = AxesCanvas(ax)
     for o in world.obstacles:
-        if o.kind == "circle":
-            ax.add_patch(Circle(o.center, o.radius, color="0.55", zorder=1))
-        else:
-            ax.add_patch(Polygon(o.outline(), closed=True, color="0.55", zorder=1))
-            ax.add_patch(Polygon(o.hull(), closed=True, fill=False, ls="--", lw=0.8, ec="0.25", zorder=1))
+        o.draw(canvas)
 
 
 def plot_trajectories(flights, path, title: str | None = None) -> None:
@@ -93,9 +118,9 @@ def plot_trajectories(flights, path, title: str | None = None) -> None:
     per controller) are overlaid, each with its arrivals, total path length and contacts
     in the legend (a short total with UAVs not home is not a good flight)."""
     world = flights[0].world
-    fig, ax = plt.subplots(figsize=(7.5, 7.5 * world.size[1] / world.size[0] + 0.4), constrained_layout=True)
+    fig, ax = figure(figsize=(7.5, 7.5 * world.size[1] / world.size[0] + 0.4))
     _draw_obstacles(ax, world)
-    cmap = plt.get_cmap("tab10")
+    cmap = matplotlib.colormaps["tab10"]
     for n, flight in enumerate(flights):
         style = LINESTYLES[n % len(LINESTYLES)]
         for i, u in enumerate(world.uavs):
@@ -121,9 +146,9 @@ def plot_trajectories(flights, path, title: str | None = None) -> None:
 
 def plot_world(world, path) -> None:
     """A picture of a world file: obstacles, hulls, starts, goals and straight lines."""
-    fig, ax = plt.subplots(figsize=(6.5, 6.5 * world.size[1] / world.size[0] + 0.4), constrained_layout=True)
+    fig, ax = figure(figsize=(6.5, 6.5 * world.size[1] / world.size[0] + 0.4))
     _draw_obstacles(ax, world)
-    cmap = plt.get_cmap("tab10")
+    cmap = matplotlib.colormaps["tab10"]
     for i, u in enumerate(world.uavs):
         c = cmap(i % 10)
         ax.plot([u.start[0], u.goal[0]], [u.start[1], u.goal[1]], ":", color=c, lw=1)
@@ -131,11 +156,6 @@ def plot_world(world, path) -> None:
         ax.plot(*u.goal, "*", color=c, ms=11, mec="k", mew=0.5)
         ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
     for o in world.obstacles:
-        if o.kind == "circle":
-            top = (o.center[0], o.center[1] + o.radius)
-        else:
-            hull = o.hull()
-            top = (hull[:, 0].mean(), hull[:, 1].max())
-        ax.annotate(o.name, top, textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
+        ax.annotate(o.name, o.top(), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
                     fontsize=7, color="0.2", zorder=5)
     _finish(fig, ax, world, f"{world.name}: {len(world.uavs)} UAVs, {len(world.obstacles)} obstacles", path)

@@ -85,7 +85,7 @@ def summary_table(rows: list[dict], controllers: list[str]) -> list[str]:
 
 
 def _plots(rows, controllers, out: Path) -> list[str]:
-    from fepf_pymunk.plots import plt
+    from fepf_pymunk.plots import figure, save
     others = [c for c in controllers if c != REFERENCE]
     names = []
     counts = sorted({r["uavs"] for r in rows})
@@ -93,7 +93,7 @@ def _plots(rows, controllers, out: Path) -> list[str]:
         rat = ratios(rows, c)
         if not rat:
             continue
-        fig, ax = plt.subplots(figsize=(9, 3.8), constrained_layout=True)
+        fig, ax = figure(figsize=(9, 3.8))
         for n in counts:
             pts = rat.get(n, [])
             ax.plot([k for k, _ in pts], [v for _, v in pts], ".-", lw=0.7, ms=3, label=f"{n} UAVs")
@@ -103,12 +103,10 @@ def _plots(rows, controllers, out: Path) -> list[str]:
         ax.legend(ncol=6, fontsize=8)
         ax.grid(alpha=0.3)
         name = f"ratio-{c}.png"
-        with atomic.atomic_path(out / name) as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
+        save(fig, out / name)
         names.append(name)
     if others:  # Fig. 15: average ratio difference; Fig. 16: better-performing cases
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+        fig, (ax1, ax2) = figure(1, 2, figsize=(11, 4.4))
         x = np.arange(len(counts))
         w1 = 0.8 / len(others)            # Fig. 15: one bar a controller
         w2 = 0.8 / (len(others) + 1)      # Fig. 16: one a controller and EPF's own: the groups never overlap
@@ -128,9 +126,7 @@ def _plots(rows, controllers, out: Path) -> list[str]:
             ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=min(bars, 3), frameon=False)
         ax1.set_title("average path length ratio difference (Fig. 15)")
         ax2.set_title("better-performing cases (Fig. 16)")
-        with atomic.atomic_path(out / "ratio-summary.png") as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
+        save(fig, out / "ratio-summary.png")
         names.append("ratio-summary.png")
     return names
 

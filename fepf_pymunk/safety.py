@@ -34,13 +34,7 @@ COLUMNS = ("controller", "uavs", "case", "time_s", "uav", "other", "kind", "shap
 def _shape(world, b_index: int) -> str:
     if b_index >= 0:
         return "uav"
-    o = world.obstacles[-1 - b_index]
-    if o.kind == "circle":
-        return "circle"
-    if o.kind == "points":
-        return "point cloud"
-    outline, hull = o.outline(), o.hull()
-    return "concave polygon" if len(outline) != len(hull) else "convex polygon"
+    return world.obstacles[-1 - b_index].describe()
 
 
 def _toward(obs, i: int, b_index: int, world) -> np.ndarray:
@@ -97,7 +91,12 @@ def _entered_tau(flight, i: int, k_end: int) -> float | None:
 
 
 def _decisions(flight, controller, i: int, b_index: int, k_end: int, steps_back: int) -> dict:
-    m_a, m_r, against, pull, closing, rules = [], [], [], [], [], Counter()
+    m_a: list[float] = []
+    m_r: list[float] = []
+    against: list[float] = []
+    pull: list[float] = []
+    closing: list[float] = []
+    rules: Counter[str] = Counter()
     merged = False
     alpha = math.pi / 4
     for k in range(max(0, k_end - steps_back), k_end + 1):

@@ -26,12 +26,11 @@ from numba import njit
 from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.kernel import _hull_surface
-from fepf_pymunk.geometry import norm2
+from fepf_pymunk.geometry import DENSE_PAIRS, norm2
 from fepf_pymunk.thresholds import THRESHOLD_READING, THRESHOLD_READINGS
 from fepf_pymunk.world import WorldSpec
 
 NEAREST_CANDIDATES = 6  # centres each UAV is checked against before any fallback (reference)
-DENSE_PAIRS = 256       # up to this many pairs, comparing everything is cheaper than a tree or grid
 SEPARATION_CHUNK_ROWS = 50_000  # (step, UAV) rows measured against the obstacles at once (reference)
 GRID_MAX_CELLS = 1 << 18        # the meter's obstacle grid has at most this many cells
 GRID_MARGIN = 1e-6              # relative rounding guard of the grids (they only pre-select)
@@ -131,8 +130,9 @@ def separation_history(positions: np.ndarray, radii: np.ndarray, active: np.ndar
     t_of, i_of = np.nonzero(active)
     if len(obstacles):
         for lo in range(0, len(t_of), SEPARATION_CHUNK_ROWS):
-            t, i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
-            best[t, i] = np.minimum(best[t, i], _nearest_obstacle_gap(positions[t, i], radii[i], obstacles))
+            rows_t, rows_i = t_of[lo:lo + SEPARATION_CHUNK_ROWS], i_of[lo:lo + SEPARATION_CHUNK_ROWS]
+            best[rows_t, rows_i] = np.minimum(best[rows_t, rows_i],
+                                              _nearest_obstacle_gap(positions[rows_t, rows_i], radii[rows_i], obstacles))
     return np.maximum(best, 0.0)
 
 

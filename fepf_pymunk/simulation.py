@@ -66,7 +66,6 @@ class Flight:
     gave_up: bool = False      # ended early by give_up_after
     seed: int | None = None
     clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
-    extra: dict = field(default_factory=dict)
     record_every: int = 1      # K: every K-th state was recorded (and the last)
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
 

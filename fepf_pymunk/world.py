@@ -15,11 +15,13 @@ from scipy.spatial import cKDTree
 
 from fepf_pymunk.errors import InputError
 from fepf_pymunk import limits
-from fepf_pymunk.geometry import (convex_hull, ccw, dedupe_consecutive, distinct_count,
-                                  self_intersection, signed_area)
+from fepf_pymunk.obstacle_kinds import KINDS, Circle, ObstacleSpec, PointCloud, Polygon
 from fepf_pymunk.schema import Table, read_toml
 
 DEFAULT_GOAL_TOLERANCE = 1.0  # [m]
+
+__all__ = ["Circle", "DEFAULT_GOAL_TOLERANCE", "ObstacleSpec", "PointCloud", "Polygon", "UavSpec", "WorldSpec",
+           "load_world", "parse_world"]
 
 
 @dataclass(frozen=True)
@@ -29,29 +31,6 @@ class UavSpec:
     goal: tuple[float, float]   # [m]
     radius: float               # [m]
     speed: float                # velocity limit [m/s]
-
-
-@dataclass(frozen=True)
-class ObstacleSpec:
-    """One static obstacle: a circle, a simple polygon (concave allowed) or a point cloud."""
-
-    name: str
-    kind: str                                    # "circle" | "polygon" | "points"
-    center: tuple[float, float] = (0.0, 0.0)     # circle only [m]
-    radius: float = 0.0                          # circle only [m]
-    vertices: tuple[tuple[float, float], ...] = ()  # polygon vertices or cloud points [m]
-
-    def outline(self) -> np.ndarray:
-        """The true shape the physics builds: CCW polygon (a cloud is its hull)."""
-        if self.kind == "polygon":
-            return ccw(dedupe_consecutive(np.array(self.vertices)))
-        return self.hull()
-
-    def hull(self) -> np.ndarray:
-        """The convex hull the controllers steer by (quickhull via scipy's Qhull)."""
-        if self.kind == "circle":
-            raise ValueError("a circle is its own hull")
-        return convex_hull(np.array(self.vertices))
 
 
 @dataclass(frozen=True)
@@ -85,7 +64,7 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
     top = Table(data, source, "")
     w = top.table("world")
     name = w.string("name", default_name)
-    size = _in_range(w, "size", w.vec2("size", positive=True))
+    size = limits.in_range(w, "size", w.vec2("size", positive=True))
     dt = w.number("dt", positive=True)
     max_time = w.number("max_time", positive=True)
     tol = w.number("goal_tolerance", DEFAULT_GOAL_TOLERANCE, positive=True)
@@ -122,55 +101,15 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
 
 
 def _parse_obstacle(t: Table, i: int) -> ObstacleSpec:
+    """One [[obstacle]]: exactly one kind's key (obstacle_kinds.KINDS), parsed by its class."""
     name = t.string("name", f"obstacle{i + 1}")
-    kinds = [k for k in ("circle", "polygon", "points") if t.has(k)]
+    kinds = [k for k in KINDS if t.has(k)]
     if len(kinds) != 1:
-        raise InputError(t.path, t.where, "needs exactly one of circle, polygon or points"
+        raise InputError(t.path, t.where, f"needs exactly one of {', '.join(list(KINDS)[:-1])} or {list(KINDS)[-1]}"
                          + (f", got {' and '.join(kinds)}" if kinds else ""))
-    kind = kinds[0]
-    if kind == "circle":
-        c = t.table("circle")
-        spec = ObstacleSpec(name=name, kind=kind, center=_in_range(c, "center", c.vec2("center")),
-                            radius=c.number("radius", positive=True, maximum=limits.MAX_COORDINATE_M))
-        if spec.radius < limits.MIN_LENGTH_M:
-            raise c.error("radius", f"must be at least {limits.MIN_LENGTH_M:g} m, got {spec.radius:g}")
-        c.finish()
-    else:
-        raw = t.raw(kind)
-        if isinstance(raw, list) and len(raw) > limits.MAX_POLYGON_VERTICES:
-            raise t.error(kind, f"has {len(raw):,} points, more than the {limits.MAX_POLYGON_VERTICES:,} allowed "
-                                f"(limits.MAX_POLYGON_VERTICES)")
-        pts = t.points(kind)
-        far = next((j for j, p in enumerate(pts) if max(abs(p[0]), abs(p[1])) > limits.MAX_COORDINATE_M), None)
-        if far is not None:
-            raise t.error(f"{kind}[{far}]", f"({pts[far][0]:g}, {pts[far][1]:g}) is beyond "
-                                            f"{limits.MAX_COORDINATE_M:g} m of the origin (limits.MAX_COORDINATE_M)")
-        arr = np.array(pts, dtype=float).reshape(-1, 2)
-        if distinct_count(arr) < 3:
-            raise t.error(kind, "needs at least 3 distinct points")
-        if kind == "polygon":
-            poly = dedupe_consecutive(arr)
-            hit = self_intersection(poly) if abs(signed_area(poly)) > 1e-9 or len(poly) > 3 else None
-            if hit is not None:
-                raise t.error(kind, f"edges {hit[0]} and {hit[1]} intersect (self-intersecting polygon)")
-            if abs(signed_area(poly)) <= 1e-9:
-                raise t.error(kind, "has no area (its points are collinear)")
-        else:
-            try:
-                convex_hull(arr)
-            except ValueError as exc:
-                raise t.error(kind, str(exc)) from None
-        spec = ObstacleSpec(name=name, kind=kind, vertices=pts)
+    spec = KINDS[kinds[0]].parse(t, name)
     t.finish()
     return spec
-
-
-def _in_range(t: Table, key: str, v: tuple[float, float]) -> tuple[float, float]:
-    """A point or size within limits.MAX_COORDINATE_M, where float64 resolves 1e-10 m."""
-    if max(abs(v[0]), abs(v[1])) > limits.MAX_COORDINATE_M:
-        raise t.error(key, f"({v[0]:g}, {v[1]:g}) is beyond {limits.MAX_COORDINATE_M:g} m (limits.MAX_COORDINATE_M: "
-                           "past it float arithmetic no longer resolves the physics' steps)")
-    return v
 
 
 def _check_names(world: WorldSpec) -> None:
@@ -218,12 +157,12 @@ def _check_placement(world: WorldSpec) -> None:
     pairs = cKDTree(starts).query_pairs(2 * float(radii.max()), output_type="ndarray") if len(starts) > 1 \
         else np.zeros((0, 2), dtype=int)
     if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        gap = np.linalg.norm(starts[i] - starts[j], axis=1)
-        overlap = gap < radii[i] + radii[j]
+        pi, pj = pairs[:, 0], pairs[:, 1]
+        gap = np.linalg.norm(starts[pi] - starts[pj], axis=1)
+        overlap = gap < radii[pi] + radii[pj]
         if overlap.any():
-            order = np.lexsort((j[overlap], i[overlap]))[0]  # the first pair in file order, as before
-            i, j, g = int(i[overlap][order]), int(j[overlap][order]), gap[overlap][order]
+            order = np.lexsort((pj[overlap], pi[overlap]))[0]  # the first pair in file order, as before
+            i, j, g = int(pi[overlap][order]), int(pj[overlap][order]), gap[overlap][order]
             raise InputError(world.source, f"uav[{j}].start",
                              f"its disc overlaps the start disc of uav[{i}] '{world.uavs[i].name}' "
                              f"({g:g} m apart, radii {radii[i]:g} + {radii[j]:g} m)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from fepf_pymunk.obstacle_kinds import toml_entry
 from fepf_pymunk.world import ObstacleSpec, WorldSpec
 
 
@@ -41,6 +42,4 @@ def _entry(table: str, name: str, notes: dict[str, str], body: list[str]) -> lis
 
 
 def _shape(o: ObstacleSpec, digits: int) -> str:
-    if o.kind == "circle":
-        return f"circle = {{ center = {_pair(o.center, digits)}, radius = {_num(o.radius, digits)} }}"
-    return f"{o.kind} = [" + ", ".join(_pair(p, digits) for p in o.vertices) + "]"
+    return toml_entry(o, lambda p: _pair(p, digits), lambda x: _num(x, digits))

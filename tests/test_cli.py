@@ -55,7 +55,7 @@ def test_refused_in_one_line_naming_the_flag(tmp_path, argv, flag):
 def test_run_refuses_before_flying(tmp_path):
     """The controller list is checked before the first flight: no table is printed."""
     res = hostile.execute(hostile.Example("cli", ["run", HEAD_ON, "--compare", "epf,nope"]), tmp_path, 120)
-    assert not (tmp_path / ".stdout").read_text()
+    assert res.outcome == "clean error" and not (tmp_path / ".stdout").read_text()
 
 
 def test_lift_limits_flies_what_the_budget_refuses(tmp_path):
@@ -86,7 +86,7 @@ def test_workers_die_with_their_parent(tmp_path):
     script.write_text(
         "import os, sys, time\n"
         f"sys.path.insert(0, {str(ROOT)!r})\n"
-        "from tuning.executors import ProcessMap\n"
+        "from fepf_pymunk.executors import ProcessMap\n"
         "from tests_helpers_pid import pid\n"
         "m = ProcessMap(2)\n"
         "print(' '.join(sorted(set(str(p) for p in m(pid, range(8))))), flush=True)\n"

@@ -8,7 +8,7 @@ import pytest
 
 from conftest import run_cli
 from fepf_pymunk.compare import case_path, read_rows, run_compare
-from tuning.executors import SerialMap
+from fepf_pymunk.executors import SerialMap
 
 CONTROLLERS = ["epf", "fepf-handset", "orca"]
 

@@ -98,11 +98,8 @@ def test_spatial_query_matches_brute_force(tmp_path):
     circle = { center = [150.0, 120.0], radius = 9.0 }
     """
     path = tmp_path / "many.toml"
-    try:
-        path.write_text(world_text(uavs, obstacles))
-        world = load_world(path)
-    except Exception:
-        pytest.skip("random layout overlapped an obstacle")
+    path.write_text(world_text(uavs, obstacles))
+    world = load_world(path)   # seed 4's layout is valid: a failure here is a failure, not a skip
     obs = obs_of(world, [u.start for u in world.uavs], rng.normal(0, 3, (60, 2)))
     reach = 25.0
     inter = find_interactions(obs, reach)

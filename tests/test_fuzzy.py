@@ -7,7 +7,7 @@ from fepf_pymunk.fuzzy import MamdaniFIS, Partition, centroid
 from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
 
 pytest.importorskip("skfuzzy")
-from fepf_pymunk.oracle import skfuzzy_outputs  # noqa: E402
+from oracle import skfuzzy_outputs  # noqa: E402  (tests/oracle.py: scikit-fuzzy, a test extra)
 
 OUTPUT_SAMPLES = 4001  # the oracle's output universe: fine enough for 1e-6
 INPUTS_PER_GENOME = 300  # scikit-fuzzy's array mode costs about 0.25 ms an input here: CI time

@@ -18,7 +18,7 @@ from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, check_genome
 from fepf_pymunk.params import load_params
 from fepf_pymunk.world import load_world
 from tuning import fitness as fitness_module
-from tuning.executors import ProcessMap, SerialMap
+from fepf_pymunk.executors import ProcessMap, SerialMap
 from tuning.fitness import Penalties, bound, evaluate, score_flight
 from tuning.ga import GASettings, mutate, next_generation, random_genome, run, single_point
 
@@ -164,7 +164,7 @@ def test_bad_ga_options(tmp_path):
 
 def test_dask_local_cluster_gives_the_same_result(serial_run):
     distributed = pytest.importorskip("distributed")
-    from tuning.executors import DaskMap
+    from fepf_pymunk.executors import DaskMap
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
 

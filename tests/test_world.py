@@ -235,3 +235,59 @@ def test_special_and_oversized_files_are_refused_without_reading(tmp_path, monke
     monkeypatch.setattr(schema, "MAX_INPUT_BYTES", 1000)
     with pytest.raises(InputError, match="more than the 1,000 read"):
         load_world(big)
+
+
+def test_a_new_obstacle_kind_is_one_class_and_one_registry_entry(tmp_path, monkeypatch):
+    """A square kind (centre and side), written as one class and one KINDS entry, is read,
+    validated, flown into by the physics, steered around by the controllers, drawn by
+    both backends and written back: nothing else had to change."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from fepf_pymunk import obstacle_kinds
+    from fepf_pymunk.controllers import make_controller
+    from fepf_pymunk.plots import plot_world
+    from fepf_pymunk.render.video import VideoSettings, render_snapshot
+    from fepf_pymunk.simulation import fly
+    from fepf_pymunk.world import parse_world
+    from fepf_pymunk.worldfile import format_world
+    import tomllib
+
+    @dataclass(frozen=True)
+    class Square(obstacle_kinds.ObstacleSpec):
+        center: tuple[float, float] = (0.0, 0.0)
+        side: float = 1.0
+        kind: ClassVar[str] = "square"
+        label: ClassVar[str] = "square"
+
+        def hull(self):
+            (x, y), h = self.center, self.side / 2
+            return np.array([[x - h, y - h], [x + h, y - h], [x + h, y + h], [x - h, y + h]])
+
+        def outline(self):
+            return self.hull()
+
+        def toml_value(self, pair, num):
+            return f"{{ center = {pair(self.center)}, side = {num(self.side)} }}"
+
+        @classmethod
+        def parse(cls, t, name):
+            s = t.table(cls.kind)
+            spec = cls(name=name, center=s.vec2("center"), side=s.number("side", positive=True))
+            s.finish()
+            return spec
+
+    monkeypatch.setitem(obstacle_kinds.KINDS, "square", Square)
+    text = (HEADER + GOOD_UAV + "[[obstacle]]\nname = 'box'\nsquare = { center = [150.0, 150.0], side = 20.0 }\n")
+    world = parse_world(tomllib.loads(text), "square.toml")
+    assert isinstance(world.obstacles[0], Square)
+    direct = fly(world, make_controller("direct", world))
+    assert direct.contacts and direct.contacts[0].b == "box"          # the physics built it
+    epf = fly(world, make_controller("epf", world))
+    assert not epf.contacts and np.isfinite(epf.arrival_time).all()   # the controllers steer around it
+    plot_world(world, tmp_path / "w.png")
+    render_snapshot(epf, tmp_path / "s.png", 5.0, VideoSettings(width=200))
+    again = parse_world(tomllib.loads(format_world(world)), "again.toml")
+    assert again.obstacles == world.obstacles
+    with pytest.raises(InputError, match="needs exactly one of circle, polygon, points or square"):
+        parse_world(tomllib.loads(HEADER + GOOD_UAV + "[[obstacle]]\nname = 'x'\n"), "x.toml")

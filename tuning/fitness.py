@@ -74,12 +74,14 @@ class Score:
     flowtime: float = 0.0      # [s]
 
     def __add__(self, other: "Score") -> "Score":
-        return Score(*(a + b for a, b in zip(
-            (self.fitness, self.path_length, self.uav_contacts, self.obstacle_contacts, self.exits,
-             self.threshold_violations, self.not_arrived),
-            (other.fitness, other.path_length, other.uav_contacts, other.obstacle_contacts, other.exits,
-             other.threshold_violations, other.not_arrived))), "",
-            self.time_loss + other.time_loss, self.makespan + other.makespan, self.flowtime + other.flowtime)
+        return Score(fitness=self.fitness + other.fitness, path_length=self.path_length + other.path_length,
+                     uav_contacts=self.uav_contacts + other.uav_contacts,
+                     obstacle_contacts=self.obstacle_contacts + other.obstacle_contacts,
+                     exits=self.exits + other.exits,
+                     threshold_violations=self.threshold_violations + other.threshold_violations,
+                     not_arrived=self.not_arrived + other.not_arrived, error="",
+                     time_loss=self.time_loss + other.time_loss, makespan=self.makespan + other.makespan,
+                     flowtime=self.flowtime + other.flowtime)
 
     @property
     def clean(self) -> bool:

@@ -22,6 +22,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from fepf_pymunk.params import format_params, load_params
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import load_world
-from tuning.executors import make_map
+from fepf_pymunk.executors import make_map
 from tuning.fitness import Penalties, evaluate
 from tuning.logbook import plot_convergence, write_csv
 
@@ -129,7 +130,7 @@ class RunState:
     generation: int                 # the last generation evaluated
     population: np.ndarray
     fitness: np.ndarray
-    rng_state: dict
+    rng_state: Mapping[str, Any]
     logbook: list = field(default_factory=list)
     best_genome: np.ndarray | None = None
     best_fitness: float = math.inf
@@ -228,8 +229,8 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
     else:
         rng = np.random.default_rng(seed)
         pop = np.array([repair(random_genome(rng)) for _ in range(settings.population)])
-        for k, g in enumerate(include[:settings.population]):
-            pop[k] = repair(check_genome(g))
+        for slot, g in enumerate(include[:settings.population]):
+            pop[slot] = repair(check_genome(g))
     every_world = [*world_paths, *validation_paths]
     bar = Progress(settings.generations, "GA", enabled=progress)
     while True:
@@ -436,6 +437,7 @@ def _main(args) -> int:
         "date": _dt.date.today().isoformat(),
         "version": __version__,
     }
+    assert state.best_genome is not None  # every run evaluates generation 0
     if len(state.errors) >= provenance["evaluations"]:
         raise InputError(args.out, "--world", f"every one of the {provenance['evaluations']} evaluations failed "
                                               f"(first: {state.errors[0]['error']}); no parameter file written")

@@ -38,9 +38,9 @@ def read_csv(path) -> list[dict]:
 
 
 def plot_convergence(rows: list[dict], path, title: str) -> None:
-    from fepf_pymunk.plots import plt, save  # Agg backend
+    from fepf_pymunk.plots import figure, save
     gens = [r["generation"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    fig, ax = figure(figsize=(7, 4))
     ax.plot(gens, [r["best"] for r in rows], label="best", lw=2)
     ax.plot(gens, [r["mean"] for r in rows], label="mean", lw=1)
     ax.set_yscale("log")

@@ -20,7 +20,8 @@ def _fepf(shipped: str | None = None):
         from fepf_pymunk.params import DEFAULT_PARAMS, SHIPPED, load_params
         if params is not None and shipped is not None:
             raise ValueError(f"{shipped} is a shipped parameter file; use --controller fepf --params FILE")
-        return Fepf.build(world, load_params(params or SHIPPED.get(shipped, DEFAULT_PARAMS)), name=shipped or "fepf")
+        path = params if params is not None else SHIPPED[shipped] if shipped is not None else DEFAULT_PARAMS
+        return Fepf.build(world, load_params(path), name=shipped or "fepf")
     return factory
 
 

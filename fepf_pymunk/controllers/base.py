@@ -39,7 +39,9 @@ class Observation(NamedTuple):
 
 
 class Controller(Protocol):
-    name: str
+    @property
+    def name(self) -> str:
+        """The controller's name in summaries and CSVs (read-only)."""
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """One force per UAV, shape (N, 2) [N]; rows of inactive UAVs are ignored."""

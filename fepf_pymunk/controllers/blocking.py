@@ -31,17 +31,8 @@ class BlockingPair:
 
 
 def _boundary(spec: ObstacleSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Sample points on the hull boundary and the obstacle's centre."""
-    if spec.kind == "circle":
-        t = np.linspace(0, 2 * np.pi, 4 * ARC_POINTS, endpoint=False)
-        c = np.asarray(spec.center)
-        return c + spec.radius * np.stack([np.cos(t), np.sin(t)], axis=1), c
-    hull = spec.hull()
-    pts = []
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / EDGE_SPACING_M)))
-        pts.append(a + np.linspace(0, 1, n, endpoint=False)[:, None] * (b - a))
-    return np.concatenate(pts), hull.mean(axis=0)
+    """Sample points on the steering shape's boundary and the obstacle's centre."""
+    return spec.boundary(ARC_POINTS, EDGE_SPACING_M)
 
 
 def enclosing_points(a: ObstacleSpec, b: ObstacleSpec) -> np.ndarray:
@@ -62,12 +53,13 @@ def hull_gap(world: WorldSpec, k: int, m: int) -> float:
     """Exact distance between two obstacles' convex hulls (0 if they touch or overlap)."""
     obstacles = world.obstacle_set
     a, b = world.obstacles[k], world.obstacles[m]
-    if a.kind == "circle" and b.kind == "circle":
-        return max(0.0, math.dist(a.center, b.center) - a.radius - b.radius)
-    if a.kind == "circle" or b.kind == "circle":
-        circle, poly, j = (a, b, m) if a.kind == "circle" else (b, a, k)
-        d, _ = obstacles.surface_pairs(np.array([circle.center]), np.array([j]), hull=True)
-        return max(0.0, float(d[0]) - circle.radius)
+    da, db = a.disc(), b.disc()
+    if da is not None and db is not None:
+        return max(0.0, math.dist(da[0], db[0]) - da[1] - db[1])
+    if da is not None or db is not None:
+        (center, radius), j = (da, m) if da is not None else (db, k)  # type: ignore[misc]
+        d, _ = obstacles.surface_pairs(np.array([center]), np.array([j]), hull=True)
+        return max(0.0, float(d[0]) - radius)
     va, vb = a.hull(), b.hull()
     d1, _ = obstacles.surface_pairs(va, np.full(len(va), m), hull=True)
     d2, _ = obstacles.surface_pairs(vb, np.full(len(vb), k), hull=True)

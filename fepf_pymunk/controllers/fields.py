@@ -16,10 +16,9 @@ from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Observation, steer_force, unit
 from fepf_pymunk.controllers.blocking import BlockingPair
-from fepf_pymunk.geometry import norm2
+from fepf_pymunk.geometry import DENSE_PAIRS, norm2
 
 ALPHA = math.pi / 4       # [rad] EPF rotation angle (Algorithm 1)
-DENSE_PAIRS = 256         # with fewer candidate pairs than this, skip the k-d trees and check them all
 STILL_MPS = 1e-3          # [m/s] below this speed a UAV's heading is its goal direction
 KIND_UAV, KIND_STATIC, KIND_MERGED = 0, 1, 2
 
@@ -86,6 +85,7 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
         if small:  # a few UAVs: every pair, no tree
             pairs = _all_pairs(len(act))
         else:
+            assert tree is not None
             pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
         if len(pairs):
             i, j = act[pairs[:, 0]], act[pairs[:, 1]]
@@ -100,6 +100,7 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
             i, k = np.repeat(act, len(obstacles)), np.tile(np.arange(len(obstacles)), len(act))
             centre_gap = norm2(pos[i] - obstacles.bound_center[k])
         else:
+            assert tree is not None
             sdm = tree.sparse_distance_matrix(obstacles.bound_tree,
                                               reach + r_max + float(obstacles.bound_radius.max()), output_type="ndarray")
             i, k, centre_gap = act[sdm["i"]], sdm["j"].astype(int), sdm["v"]

@@ -44,6 +44,22 @@ def _blend(c, towards, t: float):
     return tuple(int(round(a + (b - a) * t)) for a, b in zip(c, towards))
 
 
+class SurfaceCanvas:
+    """obstacle_kinds.Canvas on a pygame Surface through the viewport (metres to pixels)."""
+
+    def __init__(self, surf, vp):
+        self.surf, self.vp = surf, vp
+
+    def disc(self, center, radius) -> None:
+        pygame.draw.circle(self.surf, OBSTACLE, self.vp.to_px(center), max(1.0, self.vp.length(radius)))
+
+    def solid(self, points) -> None:
+        pygame.draw.polygon(self.surf, OBSTACLE, self.vp.to_px(points).tolist())
+
+    def hull(self, points) -> None:
+        pygame.draw.polygon(self.surf, HULL, self.vp.to_px(points).tolist(), 1)  # what the controller sees
+
+
 @dataclass
 class Scene:
     """Everything that does not change during a flight, plus caches of per-step queries."""
@@ -92,12 +108,9 @@ class Scene:
         for gy in np.arange(GRID_M, world.size[1], GRID_M):
             pygame.draw.line(surf, GRID, vp.to_px([0.0, gy]), vp.to_px([world.size[0], gy]))
         pygame.draw.rect(surf, HULL, pygame.Rect(x0, y0, x1 - x0, y1 - y0), 1)
+        canvas = SurfaceCanvas(surf, vp)
         for o in world.obstacles:
-            if o.kind == "circle":
-                pygame.draw.circle(surf, OBSTACLE, vp.to_px(o.center), max(1.0, vp.length(o.radius)))
-            else:
-                pygame.draw.polygon(surf, OBSTACLE, vp.to_px(o.outline()).tolist())
-                pygame.draw.polygon(surf, HULL, vp.to_px(o.hull()).tolist(), 1)  # what the controller sees
+            o.draw(canvas)
         for i, u in enumerate(world.uavs):
             g = vp.to_px(u.goal)
             r = max(3.0, vp.length(world.goal_tolerance))
