@@ -11,7 +11,7 @@ Worlds: `generate --uavs N --seed 1` at the paper's density (14 UAVs and 6 obsta
   as `run` flies it: controller, pymunk, bookkeeping, separations and threshold entries.
 - ORCA: pyrvo's simulator set up from the same file (agents with the UAVs' radii plus
   half of tau1 and speed limits, obstacles as hulls inflated by the other half, as
-  `fepf_pymunk.orca` does), flown by a plain Python loop as a user would write it: each
+  `fepf_pymunk.controllers.orca` does), flown by a plain Python loop as a user would write it: each
   step the preferred velocities straight at the goals (numpy), `set_agent_pref_velocity`
   per agent, `do_step`, `get_agent_position` per agent, arrivals moved out of the way.
   It flies as long as the FEPF flight did (simulated), or until every agent arrived.
@@ -70,7 +70,7 @@ def orca_flight(world, sim_seconds: float) -> tuple[float, float, int]:
     """pyrvo flown by a plain user loop; returns sim-s per wall-s, wall seconds, arrivals."""
     import pyrvo
 
-    from fepf_pymunk.orca import OrcaParams, _polygon, inflate
+    from fepf_pymunk.controllers.orca import OrcaParams, _polygon, inflate
     p = OrcaParams(plan_routes=False)
     t0 = time.perf_counter()
     n = len(world.uavs)

@@ -45,7 +45,7 @@ def orca_flight(world, planned: bool) -> tuple[float, float, float | None]:
     """One ORCA flight: pyrvo's do_step rate (C++: neighbours, linear programs, integration),
     the rate of a whole ORCA step through pyrvo's Python bindings (preferred velocities in,
     do_step, states out) and, when routes are planned, our Python waypoint planning's rate."""
-    from fepf_pymunk.orca import OrcaParams, OrcaPilot
+    from fepf_pymunk.controllers.orca import OrcaParams, OrcaPilot
     pilot = make_controller("orca", world) if planned else OrcaPilot(OrcaParams(plan_routes=False))
     flight = fly(world, pilot, max_time=STEPS * world.dt)
     return (flight.steps / pilot.engine.orca_seconds, flight.steps / pilot.engine.binding_seconds,

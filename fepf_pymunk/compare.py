@@ -38,8 +38,10 @@ class Protocol:
 
 PAPER = Protocol(controllers=("epf", "fepf1", "fepf2"), uavs=(4, 6, 8, 10, 12, 14), cases=100, seed=0)
 OBSTACLES_PER_CASE = 6
-COLUMNS = ("controller", "uavs", "case", "seed", "total_path_length_m", "min_separation_m", "contacts",
-           "threshold_violations", "all_arrived", "arrived", "makespan_s", "flowtime_s", "sim_time_s", "wall_seconds")
+# the metrics (metrics.METRICS, by name) each row carries, between the case's identity and its wall time
+CSV_METRICS = ("total_path_length_m", "min_separation_m", "contacts", "threshold_violations", "all_arrived", "arrived",
+               "makespan_s", "flowtime_s", "sim_time_s")
+COLUMNS = ("controller", "uavs", "case", "seed", *CSV_METRICS, "wall_seconds")
 CSV_NAME = "cases.csv"
 BATCH_FLIGHTS = 64  # flights between CSV checkpoints: the workers wait for a batch's slowest flight
 
@@ -81,11 +83,7 @@ def fly_case(task: tuple) -> dict:
     t0 = time.perf_counter()
     s = summarize(fly(world, make_controller(controller, world), seed=seed))
     return {"controller": controller, "uavs": uavs, "case": case, "seed": case_seed(seed, uavs, case),
-            "total_path_length_m": s["total_path_length_m"], "min_separation_m": s["min_separation_m"],
-            "contacts": s["collisions"], "threshold_violations": s["threshold_violations"],
-            "all_arrived": s["all_reached"], "arrived": s["arrived"], "makespan_s": s["makespan_s"],
-            "flowtime_s": s["flowtime_s"], "sim_time_s": s["sim_time_s"],
-            "wall_seconds": round(time.perf_counter() - t0, 3)}
+            **{name: s[name] for name in CSV_METRICS}, "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -93,16 +91,12 @@ def read_rows(path: Path) -> list[dict]:
         return []
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
+    from fepf_pymunk.metrics import parse_cell
     for r in rows:
         r["uavs"], r["case"], r["seed"] = int(r["uavs"]), int(r["case"]), int(r["seed"])
-        r["contacts"], r["threshold_violations"] = int(r["contacts"]), int(r["threshold_violations"])
-        r["all_arrived"] = r["all_arrived"] == "True"
-        r["arrived"] = int(r["arrived"]) if r.get("arrived") not in (None, "") else None
-        for k in ("total_path_length_m", "min_separation_m", "makespan_s", "flowtime_s", "sim_time_s", "wall_seconds"):
-            if k not in r:
-                r[k] = None  # a CSV from before these columns
-                continue
-            r[k] = float(r[k]) if r[k] not in ("", "None") else None
+        for name in CSV_METRICS:
+            r[name] = parse_cell(name, r[name]) if name in r else None  # None: a CSV from before the column
+        r["wall_seconds"] = float(r["wall_seconds"]) if r.get("wall_seconds") not in (None, "", "None") else None
     return rows
 
 

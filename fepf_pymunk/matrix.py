@@ -14,7 +14,7 @@ def fly_matrix(worlds: list[WorldSpec], controllers: list[str]) -> list[dict]:
         for name in controllers:
             summary = summarize(fly(world, make_controller(name, world)))
             rows.append({"world": world.name, "controller": name, **{k: summary[k] for k in (
-                "all_reached", "total_path_length_m", "min_separation_m", "collisions", "threshold_violations",
+                "all_arrived", "total_path_length_m", "min_separation_m", "contacts", "threshold_violations",
                 "sim_time_s")}})
     return rows
 
@@ -29,10 +29,10 @@ def markdown(rows: list[dict], controllers: list[str], title: str, command: str 
         cells = []
         for c in controllers:
             r = cell[(w, c)]
-            verdict = "arrives" if r["all_reached"] and r["collisions"] == 0 else (
-                "arrives after contact" if r["all_reached"] else "fails")
+            verdict = "arrives" if r["all_arrived"] and r["contacts"] == 0 else (
+                "arrives after contact" if r["all_arrived"] else "fails")
             sep = "-" if r["min_separation_m"] is None else f"{r['min_separation_m']:.2f}"
-            cells.append(f"{verdict}: {r['total_path_length_m']:.1f} m, sep {sep} m, {r['collisions']} contacts")
+            cells.append(f"{verdict}: {r['total_path_length_m']:.1f} m, sep {sep} m, {r['contacts']} contacts")
         lines.append(f"| {w} | " + " | ".join(cells) + " |")
     if command:
         lines += ["", f"Regenerate with `{command}`."]

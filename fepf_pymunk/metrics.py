@@ -1,12 +1,86 @@
-"""One summary per run, as a JSON-ready dict and as a short table for people."""
+"""The metrics of a flight, declared once, and the summary built from them.
+
+Each ``Metric`` has one name, its unit, its type (how a CSV cell is read back), how cases
+aggregate in a report, and the function of a ``Flight`` that computes it (unrounded: the
+fitness uses the same values). The run summary and its JSON, the comparison CSV
+(``compare.CSV_METRICS``, a selection by name), the report and the GA's fitness all read
+them from ``METRICS``: a new metric is one entry here.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
 from fepf_pymunk.simulation import Flight
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str                        # the one key: summary, JSON, CSV column, report
+    unit: str                        # "m", "s", or "" for a count or a flag
+    type: type                       # float, int or bool
+    aggregate: str                   # how a set of cases combines: "mean", "sum", "min" or "count" (of true)
+    doc: str
+    value: Callable[[Flight], Any]   # the raw value (floats unrounded, NaN where undefined)
+
+
+def _uav_contacts(f: Flight) -> int:
+    return sum(1 for c in f.contacts if c.b_index >= 0)
+
+
+def _min_separation(f: Flight) -> float:
+    seps = f.min_separation
+    return float(np.nanmin(seps)) if np.isfinite(seps).any() else math.nan
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("total_path_length_m", "m", float, "mean", "every UAV's path, arrived or not",
+           lambda f: f.path_length.sum()),
+    Metric("arrived_path_length_m", "m", float, "mean", "the arrived UAVs' paths only",
+           lambda f: f.path_length[np.isfinite(f.arrival_time)].sum()),
+    Metric("min_separation_m", "m", float, "min", "smallest gap between surfaces over the flight",
+           _min_separation),
+    Metric("contacts", "", int, "sum", "contacts that began (UAV-UAV and UAV-obstacle)", lambda f: len(f.contacts)),
+    Metric("uav_contacts", "", int, "sum", "contacts between two UAVs", _uav_contacts),
+    Metric("obstacle_contacts", "", int, "sum", "contacts of a UAV with an obstacle",
+           lambda f: len(f.contacts) - _uav_contacts(f)),
+    Metric("threshold_violations", "", int, "sum", "entries inside the safety threshold tau",
+           lambda f: int(f.threshold_violations.sum())),
+    Metric("all_arrived", "", bool, "count", "every UAV reached its goal",
+           lambda f: bool(np.isfinite(f.arrival_time).all())),
+    Metric("arrived", "", int, "sum", "UAVs that reached their goal", lambda f: int(np.isfinite(f.arrival_time).sum())),
+    Metric("not_arrived", "", int, "sum", "UAVs that did not", lambda f: int((~np.isfinite(f.arrival_time)).sum())),
+    Metric("makespan_s", "s", float, "mean", "the last arrival (undefined unless all arrived)",
+           lambda f: time_to_goal(f.arrival_time)[0]),
+    Metric("flowtime_s", "s", float, "mean", "the sum of the arrival times (undefined unless all arrived)",
+           lambda f: time_to_goal(f.arrival_time)[1]),
+    Metric("sim_time_s", "s", float, "mean", "simulated time flown", lambda f: f.sim_time),
+    Metric("out_of_region", "", int, "sum", "times a UAV left the region", lambda f: len(f.exits)),
+)
+METRIC = {m.name: m for m in METRICS}
+
+
+def measured(flight: Flight) -> dict[str, Any]:
+    """Every metric of a flight, JSON-ready (floats to 3 decimals, NaN as None)."""
+    out: dict[str, Any] = {}
+    for m in METRICS:
+        v = m.value(flight)
+        out[m.name] = _num(v) if m.type is float else m.type(v)
+    return out
+
+
+def parse_cell(name: str, text: str) -> Any:
+    """A CSV cell of metric ``name`` read back as its type ("" or "None": undefined)."""
+    m = METRIC[name]
+    if text in ("", "None"):
+        return None
+    if m.type is bool:
+        return text == "True"
+    return m.type(float(text)) if m.type is int else float(text)
 
 
 def _num(x: float, digits: int = 3) -> float | None:
@@ -33,14 +107,13 @@ def summarize(flight: Flight) -> dict:
             per_contacts[c.b_index] += 1
     reached = ~np.isnan(flight.arrival_time)
     seps = flight.min_separation
-    makespan, flowtime = time_to_goal(flight.arrival_time)
     uavs = [{
         "name": name,
         "reached": bool(reached[i]),
         "time_to_goal_s": _num(flight.arrival_time[i]),
         "path_length_m": _num(flight.path_length[i]),
         "min_separation_m": _num(seps[i]),
-        "collisions": int(per_contacts[i]),
+        "contacts": int(per_contacts[i]),
         "threshold_violations": int(flight.threshold_violations[i]),
         "out_of_region": sum(1 for e in flight.exits if e.index == i),
     } for i, name in enumerate(names)]
@@ -48,24 +121,14 @@ def summarize(flight: Flight) -> dict:
         "world": world.name,
         "controller": flight.controller,
         "seed": flight.seed,
-        "sim_time_s": _num(flight.sim_time),
         "steps": flight.steps,
-        "all_reached": bool(reached.all()),
-        "arrived": int(reached.sum()),
-        "makespan_s": _num(makespan),
-        "flowtime_s": _num(flowtime),
-        "total_path_length_m": _num(flight.path_length.sum()),  # every UAV's, arrived or not
-        "arrived_path_length_m": _num(flight.path_length[reached].sum()),  # the arrived UAVs' only
-        "min_separation_m": _num(np.nanmin(seps)) if np.isfinite(seps).any() else None,
-        "collisions": len(flight.contacts),
+        **measured(flight),
         "threshold_m": _num(flight.threshold),
         "threshold_reading": flight.threshold_reading,
-        "threshold_violations": int(flight.threshold_violations.sum()),
-        "out_of_region": len(flight.exits),
         "wall_seconds": _num(flight.wall_seconds),
         "gave_up": flight.gave_up,
         "uavs": uavs,
-        "contacts": [{"time_s": _num(c.time), "a": c.a, "b": c.b} for c in flight.contacts],
+        "contact_events": [{"time_s": _num(c.time), "a": c.a, "b": c.b} for c in flight.contacts],
         "exits": [{"time_s": _num(e.time), "uav": e.uav} for e in flight.exits],
     }
     return summary
@@ -83,12 +146,12 @@ def table(summary: dict) -> str:
             f"{'<tau':>5}"]
     for u in summary["uavs"]:
         rows.append(f"{u['name']:<12} {('yes' if u['reached'] else 'NO'):>7} {fmt(u['time_to_goal_s'], '9.2f')} "
-                    f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['collisions']:>8d} "
+                    f"{fmt(u['path_length_m'], '9.2f')} {fmt(u['min_separation_m'], '10.2f')} {u['contacts']:>8d} "
                     f"{u['threshold_violations']:>5d}")
-    rows.append(f"{'total':<12} {('all' if summary['all_reached'] else 'NOT all'):>7} "
+    rows.append(f"{'total':<12} {('all' if summary['all_arrived'] else 'NOT all'):>7} "
                 f"{fmt(summary['makespan_s'], '9.2f')} "
                 f"{fmt(summary['total_path_length_m'], '9.2f')} {fmt(summary['min_separation_m'], '10.2f')} "
-                f"{summary['collisions']:>8d} {summary['threshold_violations']:>5d}   "
+                f"{summary['contacts']:>8d} {summary['threshold_violations']:>5d}   "
                 f"out of region: {summary['out_of_region']}; tau = {fmt(summary['threshold_m'], '.2f')} m "
                 f"({summary['threshold_reading']})")
     rows.append(f"{'':<12} makespan (last arrival) {fmt(summary['makespan_s'], '.2f')} s, flowtime (sum of arrival "

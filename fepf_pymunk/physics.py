@@ -35,7 +35,10 @@ import pymunk.batch as batch
 from numba import njit
 from pymunk._chipmunk import lib as _cp  # the compiled Chipmunk pymunk itself calls
 
+from fepf_pymunk.step import Contact
 from fepf_pymunk.world import WorldSpec
+
+__all__ = ["AirSpace", "Contact", "UAV_MASS_KG", "contact_reach"]
 
 UAV_MASS_KG = 1.0             # [kg] a small commercial quadcopter
 MAX_SUBSTEP_TRAVEL_M = 0.1    # [m] a UAV moves at most this far per physics substep (no tunnelling)
@@ -43,17 +46,6 @@ CONTACT_MARGIN_M = 0.1        # [m] added to contact_reach: room for pymunk's ov
 UAV_TYPE, OBSTACLE_TYPE = 1, 2  # pymunk collision types
 SPEED_CAPS = ("batch", "callback")  # how the speed limit is applied (AirSpace's speed_cap)
 _STATE = batch.BodyFields.POSITION | batch.BodyFields.VELOCITY
-
-
-@dataclass(frozen=True)
-class Contact:
-    """A contact that began: two shapes started touching (a result, not a crash)."""
-
-    time: float   # [s]
-    a: str        # UAV name
-    b: str        # other UAV's or obstacle's name
-    a_index: int  # UAV index
-    b_index: int  # UAV index, or -1 - obstacle index for an obstacle
 
 
 def contact_reach(world: WorldSpec) -> float:

@@ -149,7 +149,7 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                   "| minimum relative distance [m] | " + " | ".join(
                       "-" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f}" for s in shapes.values())
                   + " |",
-                  "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_reached'] else 'NO'}, {s['collisions']}"
+                  "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_arrived'] else 'NO'}, {s['contacts']}"
                                                             for s in shapes.values()) + " |", ""]
     finished = finished_by_all(rows, controllers)
     lines += ["## Mean total path length and makespan (like Table VI)", "",

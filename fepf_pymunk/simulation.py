@@ -21,6 +21,7 @@ from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.separation import SeparationMeter, meter_step
+from fepf_pymunk.step import Engine, VelocityController
 from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
 
@@ -153,6 +154,14 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
     return n_events, gave_up
 
 
+def engine_for(controller: Controller, world: WorldSpec) -> Engine:
+    """The engine a controller flies on: a velocity-level controller (ORCA) brings its own
+    simulator; every force-level one flies on the pymunk airspace."""
+    if isinstance(controller, VelocityController):
+        return controller.make_engine(world)
+    return AirSpace(world)
+
+
 def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
         give_up_after: float | None = None, record_every: int = 1,
@@ -180,8 +189,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     if threshold is None:
         threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
     wall = _time.perf_counter()
-    # a controller with its own simulator (ORCA) brings it; the others fly on pymunk
-    air = controller.make_engine(world) if hasattr(controller, "make_engine") else AirSpace(world)
+    air = engine_for(controller, world)
     n = len(world.uavs)
     radii = np.array([u.radius for u in world.uavs])
     speeds = np.array([u.speed for u in world.uavs])
@@ -215,8 +223,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         positions[0], velocities[0], active_log[0] = slot_pos[0], slot_vel[0], slot_act[0]
     n_recorded = 1
 
-    reach = getattr(air, "reach", 0.0)  # the engine's contact reach: who it need not step
-    meter = SeparationMeter(world, threshold, max_steps + 1, reach=reach, reading=threshold_reading)
+    meter = SeparationMeter(world, threshold, max_steps + 1, reach=air.reach, reading=threshold_reading)
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
     book = np.zeros(6 * n + 6)   # after_step's packed arrays, viewed here by name

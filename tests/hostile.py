@@ -594,7 +594,7 @@ def check_run(ex: Example, folder: Path, new: list[str]) -> str:
 
 def _check_summary(run: dict, world: dict) -> str:
     reached = [u for u in run["uavs"] if u["reached"]]
-    if run["arrived"] != len(reached) or run["all_reached"] != (len(reached) == len(run["uavs"])):
+    if run["arrived"] != len(reached) or run["all_arrived"] != (len(reached) == len(run["uavs"])):
         return "arrival counts disagree"
     tol = float(world["world"].get("goal_tolerance", 1.0))
     for spec, u in zip(world["uav"], run["uavs"]):

@@ -75,3 +75,31 @@ def test_a_path_total_with_uavs_not_home_says_so():
     assert f"includes the {2 - s['arrived']} UAV" in table(s)
     clean = summarize(fly(world, make_controller("epf", world)))
     assert clean["arrived_path_length_m"] == clean["total_path_length_m"] and "includes" not in table(clean)
+
+
+def test_a_new_metric_is_one_declaration(monkeypatch):
+    """Declared once in metrics.METRICS, a metric reaches the summary, the JSON and (named
+    in compare.CSV_METRICS) the comparison CSV, read back as its type."""
+    from fepf_pymunk import compare, metrics
+    from fepf_pymunk.controllers import make_controller
+    from conftest import ROOT
+    steps = metrics.Metric("control_steps", "", int, "sum", "control steps flown", lambda f: f.steps)
+    monkeypatch.setattr(metrics, "METRICS", metrics.METRICS + (steps,))
+    monkeypatch.setitem(metrics.METRIC, "control_steps", steps)
+    monkeypatch.setattr(compare, "CSV_METRICS", compare.CSV_METRICS + ("control_steps",))
+    monkeypatch.setattr(compare, "COLUMNS", ("controller", "uavs", "case", "seed", *compare.CSV_METRICS,
+                                             "wall_seconds"))
+    world = load_world(ROOT / "tests" / "worlds" / "head-on.toml")
+    flight = fly(world, make_controller("epf", world))
+    assert summarize(flight)["control_steps"] == flight.steps
+    assert metrics.parse_cell("control_steps", str(flight.steps)) == flight.steps
+
+
+def test_every_metric_has_a_unit_type_and_aggregation():
+    from fepf_pymunk.compare import CSV_METRICS
+    from fepf_pymunk.metrics import METRIC, METRICS
+    assert len({m.name for m in METRICS}) == len(METRICS)
+    for m in METRICS:
+        assert m.type in (int, float, bool) and m.aggregate in ("mean", "sum", "min", "count") and m.doc
+        assert m.name.endswith(("_m", "_s")) == (m.unit in ("m", "s"))   # units in the names
+    assert set(CSV_METRICS) <= set(METRIC)

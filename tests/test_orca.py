@@ -7,7 +7,7 @@ import pytest
 
 from conftest import WORLDS
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.orca import OrcaSpace, inflate
+from fepf_pymunk.controllers.orca import OrcaSpace, inflate
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
 

@@ -368,7 +368,7 @@ def test_record_every_from_the_command_line(tmp_path):
         assert proc.returncode == 0, proc.stderr
         outs.append(json.loads(out.read_text()))
         assert (tmp_path / f"k{k}.mp4").stat().st_size > 10_000
-    for key in ("total_path_length_m", "min_separation_m", "collisions", "threshold_violations", "steps"):
+    for key in ("total_path_length_m", "min_separation_m", "contacts", "threshold_violations", "steps"):
         assert outs[0][key] == outs[1][key], key
     proc = run_cli("run", "worlds/head-on.toml", "--record-every", "0")
     assert proc.returncode == 2 and "--record-every" in proc.stderr and "Traceback" not in proc.stderr

@@ -38,13 +38,13 @@ def test_run_json_matches_documented_shape(tmp_path):
     proc = run_cli("run", WORLDS / "head-on.toml", "--controller", "direct", "--json", out)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    for key in ("world", "controller", "sim_time_s", "steps", "all_reached", "total_path_length_m",
-                "min_separation_m", "collisions", "out_of_region", "uavs"):
+    for key in ("world", "controller", "sim_time_s", "steps", "all_arrived", "total_path_length_m",
+                "min_separation_m", "contacts", "out_of_region", "uavs"):
         assert key in data
     assert data["world"] == "head-on" and data["controller"] == "direct"
-    assert data["collisions"] >= 1 and data["all_reached"]
+    assert data["contacts"] >= 1 and data["all_arrived"]
     assert {"name", "reached", "time_to_goal_s", "path_length_m", "min_separation_m",
-            "collisions"} <= set(data["uavs"][0])
+            "contacts"} <= set(data["uavs"][0])
     assert sum(u["path_length_m"] for u in data["uavs"]) == np.round(data["total_path_length_m"], 3) or \
         abs(sum(u["path_length_m"] for u in data["uavs"]) - data["total_path_length_m"]) < 0.01
     assert "world 'head-on'" in proc.stdout

@@ -23,7 +23,7 @@ import numpy as np
 
 from fepf_pymunk.controllers.fepf import Fepf
 from fepf_pymunk.genome import Design
-from fepf_pymunk.metrics import time_to_goal
+from fepf_pymunk.metrics import METRIC
 from fepf_pymunk.params import FepfParams
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.thresholds import Uncertainty
@@ -93,16 +93,16 @@ def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penal
                  design: Design = Design(), time_weight: float = 0.0) -> Score:
     params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
     flight = fly(world, Fepf.build(world, params), threshold=threshold_m, give_up_after=GIVE_UP_AFTER_S)
-    uav = sum(1 for c in flight.contacts if c.b_index >= 0)
-    obstacle = len(flight.contacts) - uav
-    exits = len(flight.exits)
-    violations = int(flight.threshold_violations.sum())
+    m = {name: METRIC[name].value(flight) for name in (  # the metrics as declared once (metrics.METRICS)
+        "uav_contacts", "obstacle_contacts", "out_of_region", "threshold_violations", "not_arrived",
+        "total_path_length_m", "makespan_s", "flowtime_s")}
+    uav, obstacle, exits = m["uav_contacts"], m["obstacle_contacts"], m["out_of_region"]
+    violations, missing = m["threshold_violations"], m["not_arrived"]
+    path = float(m["total_path_length_m"])
+    makespan, flowtime = m["makespan_s"], m["flowtime_s"]
     arrived = np.isfinite(flight.arrival_time)
-    missing = int((~arrived).sum())
-    path = float(flight.path_length.sum())
     speeds = np.array([u.speed for u in world.uavs])
     time_loss = float((speeds[arrived] * flight.arrival_time[arrived] - flight.path_length[arrived]).sum())
-    makespan, flowtime = time_to_goal(flight.arrival_time)
     rho = bound(world) * (penalties.uav_contact * uav + penalties.obstacle_contact * obstacle
                           + penalties.out_of_region * exits + penalties.threshold * violations
                           + penalties.not_arrived * missing)

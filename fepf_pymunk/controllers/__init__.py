@@ -37,7 +37,7 @@ def _potential(rotated: bool):
 def _orca(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
     if importlib.util.find_spec("pyrvo") is None:  # an optional extra
         raise ValueError("the orca controller needs pyrvo: pip install -e '.[orca]'")
-    from fepf_pymunk.orca import OrcaPilot
+    from fepf_pymunk.controllers.orca import OrcaPilot
     if params is not None:
         raise ValueError("--params is for the fuzzy controllers")
     return OrcaPilot()

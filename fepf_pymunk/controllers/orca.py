@@ -1,0 +1,230 @@
+"""ORCA as a baseline, from pyrvo (the RVO2 library's C++ ORCA with Python bindings).
+
+ORCA is its own simulator: it moves the agents itself, so it replaces the pymunk airspace
+rather than applying forces. ``OrcaSpace`` has the airspace's interface (positions,
+velocities, active, contacts, step, park), so ``simulation.fly`` runs it in the same loop
+and measures it with the same metrics. What a fair user would give it:
+
+- the same radii, speed limits and static obstacles; obstacles as their convex hulls
+  (the hulls the potential-field controllers steer by; circles as circumscribed 16-gons),
+  counter-clockwise, then ``process_obstacles``;
+- a preferred velocity at full speed toward the goal when the goal is visible
+  (``query_visibility``), else toward the next corner of a shortest path through the
+  corners of the inflated obstacles (a visibility graph, Dijkstra);
+- each agent's ORCA radius is its own plus half the safety threshold, and each obstacle
+  polygon is inflated by the other half, so an agent that respects ORCA's constraints
+  keeps tau from other UAVs and from obstacles alike.
+
+pyrvo has no physics: a contact is counted when two bodies' true shapes start to overlap,
+checked after every step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from fepf_pymunk.geometry import norm2
+from fepf_pymunk.step import Contact
+from fepf_pymunk.thresholds import Uncertainty
+from fepf_pymunk.world import WorldSpec
+
+CIRCLE_SIDES = 16
+
+
+@dataclass(frozen=True)
+class OrcaParams:
+    neighbor_dist: float = 15.0      # [m] other agents considered
+    max_neighbors: int = 10
+    time_horizon: float = 5.0        # [s] against other agents
+    time_horizon_obst: float = 2.0   # [s] against obstacles
+    corner_margin: float = 1.0       # [m] waypoints sit this far outside the inflated corners
+    replan_s: float = 0.5            # [s] a UAV's route is planned again at most this often
+    plan_routes: bool = True         # False: always head straight for the goal (plain ORCA)
+    threshold: float = Uncertainty().tau1  # [m] tau: half of it is added to each ORCA radius
+
+
+def _polygon(o) -> np.ndarray:
+    return o.steering_polygon(CIRCLE_SIDES)  # a circle: the circumscribed CIRCLE_SIDES-gon
+
+
+def inflate(poly: np.ndarray, pad: float) -> np.ndarray:
+    """A convex CCW polygon pushed out by ``pad`` [m] (mitred corners contain the true offset)."""
+    out = []
+    k = len(poly)
+    for j in range(k):
+        prev, cur, nxt = poly[j - 1], poly[j], poly[(j + 1) % k]
+        e1 = (cur - prev) / np.linalg.norm(cur - prev)
+        e2 = (nxt - cur) / np.linalg.norm(nxt - cur)
+        n1, n2 = np.array([e1[1], -e1[0]]), np.array([e2[1], -e2[0]])  # outward normals
+        bis = n1 + n2
+        bis /= max(np.linalg.norm(bis), 1e-12)
+        out.append(cur + bis * pad / max(float(bis @ n1), 0.2))
+    return np.array(out)
+
+
+class OrcaSpace:
+    """pyrvo's simulator behind the step contract's Engine (step.Engine)."""
+
+    reach = 0.0  # [m] ORCA moves every agent itself: no UAV is left to a free integration
+
+    def __init__(self, world: WorldSpec, params: OrcaParams = OrcaParams()):
+        import pyrvo
+        self.world, self.params = world, params
+        n = len(world.uavs)
+        self.radii = np.array([u.radius for u in world.uavs])
+        self.speeds = np.array([u.speed for u in world.uavs])
+        self.orca_radii = self.radii + params.threshold / 2
+        self.sim = pyrvo.RVOSimulator(world.dt, params.neighbor_dist, params.max_neighbors, params.time_horizon,
+                                      params.time_horizon_obst, float(self.orca_radii.max()), float(self.speeds.max()))
+        for i, u in enumerate(world.uavs):
+            self.sim.add_agent(tuple(map(float, u.start)), params.neighbor_dist, params.max_neighbors,
+                               params.time_horizon, params.time_horizon_obst, float(self.orca_radii[i]),
+                               float(u.speed), (0.0, 0.0))
+        self.polygons = [inflate(_polygon(o), params.threshold / 2) for o in world.obstacles]
+        for poly in self.polygons:
+            self.sim.add_obstacle([tuple(map(float, p)) for p in poly])
+        self.sim.process_obstacles()
+        self.substeps = 1
+        self.time = 0.0
+        self.positions = np.array([u.start for u in world.uavs], dtype=float)
+        self.velocities = np.zeros((n, 2))
+        self.active = np.ones(n, dtype=bool)
+        self.n_active = n
+        self.contacts: list[Contact] = []
+        self._touching: set[tuple[int, int]] = set()
+        self._steps = 0
+        self.orca_seconds = 0.0    # do_step alone [s], for benchmarks
+        self.binding_seconds = 0.0  # preferred velocities in, do_step, states out [s]
+        self._build_corners()
+
+    # --- the route around obstacles ----------------------------------------------------
+    def _build_corners(self) -> None:
+        """Corners of the obstacles inflated by the largest ORCA radius and a margin, and
+        which of them see each other."""
+        pad = float(self.orca_radii.max()) + self.params.corner_margin
+        self.corners = np.concatenate([inflate(p, pad) for p in self.polygons]).reshape(-1, 2) \
+            if self.polygons else np.zeros((0, 2))
+        m = len(self.corners)
+        r = float(self.orca_radii.max())
+        graph = np.zeros((m, m))
+        for a in range(m):
+            for b in range(a + 1, m):
+                if self._visible(self.corners[a], self.corners[b], r):
+                    graph[a, b] = graph[b, a] = float(np.linalg.norm(self.corners[a] - self.corners[b]))
+        self.corner_graph = graph
+
+    def _visible(self, p, q, radius: float) -> bool:
+        return bool(self.sim.query_visibility(tuple(map(float, p)), tuple(map(float, q)), float(radius)))
+
+    def waypoint(self, i: int, goal: np.ndarray) -> np.ndarray:
+        """Where UAV i should head: its goal if visible, else the next corner of a shortest
+        path to it through the inflated corners."""
+        p = self.positions[i]
+        r = float(self.orca_radii[i])
+        if not self.params.plan_routes or not len(self.corners) or self._visible(p, goal, r):
+            return goal
+        m = len(self.corners)
+        g = np.zeros((m + 2, m + 2))
+        g[:m, :m] = self.corner_graph
+        for a in range(m):
+            if self._visible(p, self.corners[a], r):
+                g[m, a] = float(np.linalg.norm(self.corners[a] - p))
+            if self._visible(self.corners[a], goal, r):
+                g[a, m + 1] = float(np.linalg.norm(goal - self.corners[a]))
+        dist, pred = dijkstra(g, directed=True, indices=m, return_predecessors=True)
+        if not np.isfinite(dist[m + 1]):
+            return goal  # no route: let ORCA do what it can
+        node = m + 1
+        while pred[node] != m:
+            node = pred[node]
+        return self.corners[node]
+
+    # --- the airspace interface ---------------------------------------------------------
+    def step(self, preferred: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
+        """One ORCA step (``free`` is the pymunk airspace's hint; ORCA moves every agent)."""
+        t_in = time.perf_counter()
+        for i in np.flatnonzero(self.active):
+            self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
+        t0 = time.perf_counter()
+        self.sim.do_step()
+        self.orca_seconds += time.perf_counter() - t0  # ORCA's own (C++) work, for benchmarks
+        self._steps += 1
+        self.time = self._steps * dt
+        for i in np.flatnonzero(self.active):
+            self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
+            self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+        self.binding_seconds += time.perf_counter() - t_in  # ORCA as a Python caller pays for it
+        self._detect_contacts()
+
+    def _detect_contacts(self) -> None:
+        act = np.flatnonzero(self.active)
+        p, r = self.positions[act], self.radii[act]
+        now = set()
+        if len(act) > 1:
+            gap = norm2(p[:, None] - p[None]) - r[:, None] - r[None]
+            for a, b in zip(*np.nonzero(np.triu(gap <= 0, k=1))):
+                now.add((int(act[a]), int(act[b])))
+        if len(self.world.obstacles) and len(act):
+            dist, _ = self.world.obstacle_set.surface(p, hull=False)
+            for a, k in zip(*np.nonzero(dist - r[:, None] <= 0)):
+                now.add((int(act[a]), -1 - int(k)))
+        names = [u.name for u in self.world.uavs]
+        for a, b in sorted(now - self._touching):
+            other = names[b] if b >= 0 else self.world.obstacles[-1 - b].name
+            self.contacts.append(Contact(self.time, names[a], other, a, b))
+        self._touching = now
+
+    def park(self, i: int) -> None:
+        """An arrived UAV leaves the airspace: ORCA keeps the agent, so it is moved far away."""
+        if self.active[i]:
+            self.active[i] = False
+            self.n_active -= 1
+            self.velocities[i] = 0.0
+            self.sim.set_agent_position(int(i), (-1e6 - 1e3 * i, -1e6))
+            self.sim.set_agent_max_speed(int(i), 0.0)
+            self.sim.set_agent_pref_velocity(int(i), (0.0, 0.0))
+            self._touching = {c for c in self._touching if i not in c}
+
+
+@dataclass
+class OrcaPilot:
+    """ORCA's 'controller': preferred velocities (full speed toward the goal or the next
+    corner), handed to its own simulator instead of forces to pymunk."""
+
+    params: OrcaParams = OrcaParams()
+    name: str = "orca"
+    engine: OrcaSpace | None = None
+    _routes: dict | None = None
+
+    @property
+    def threshold(self) -> float:
+        return self.params.threshold
+
+    def make_engine(self, world: WorldSpec) -> OrcaSpace:
+        self.engine = OrcaSpace(world, self.params)
+        self._routes = {}  # UAV -> (when planned [s], waypoint)
+        return self.engine
+
+    def __call__(self, obs) -> np.ndarray:
+        pref = np.zeros_like(obs.positions)
+        if self._routes is None:
+            self._routes = {}
+        engine = self.engine
+        assert engine is not None, "make_engine builds the ORCA space before the first step"
+        for i in np.flatnonzero(obs.active):
+            planned = self._routes.get(int(i))
+            if planned is None or obs.time - planned[0] >= self.params.replan_s - 1e-9:
+                planned = (obs.time, engine.waypoint(int(i), obs.goals[i]))
+                self._routes[int(i)] = planned
+            target = planned[1]
+            d = target - obs.positions[i]
+            dist = float(np.hypot(d[0], d[1]))
+            if dist > 1e-9:
+                goal_dist = float(np.hypot(*(obs.goals[i] - obs.positions[i])))
+                speed = min(obs.speeds[i], goal_dist / obs.dt)  # do not overshoot the goal
+                pref[i] = d / dist * speed
+        return pref

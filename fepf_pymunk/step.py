@@ -1,0 +1,99 @@
+"""The contract of one control step, in one place.
+
+A controller is a function of an ``Observation`` returning a command for every UAV:
+**forces** [N] for a force-level controller (APF, EPF, FEPF, direct: the pymunk airspace
+applies them), or **preferred velocities** [m/s] for a velocity-level method that brings
+its own simulator (ORCA: it implements ``VelocityController.make_engine``). Either way
+the loop steps an ``Engine`` — ``physics.AirSpace`` or ORCA's ``OrcaSpace`` — which
+records every ``Contact``. The loop (``simulation.fly``) dispatches on these types.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from fepf_pymunk.obstacles import ObstacleSet
+    from fepf_pymunk.world import WorldSpec
+
+Forces = np.ndarray       # (N, 2) [N] a force-level command: one force per UAV
+Velocities = np.ndarray   # (N, 2) [m/s] a velocity-level command: one preferred velocity per UAV
+
+
+class Observation(NamedTuple):
+    """What every UAV knows at one control step (the paper assumes cooperative UAVs).
+
+    Immutable; a named tuple rather than a frozen dataclass because the loop makes one
+    every control step and a frozen dataclass's constructor costs several microseconds
+    (``_replace`` makes a changed copy). The arrays are the loop's: a controller reads
+    them and must not write to them."""
+
+    time: float              # [s]
+    dt: float                # control period [s]
+    positions: np.ndarray    # (N, 2) [m]; a parked UAV keeps its last position
+    velocities: np.ndarray   # (N, 2) [m/s]
+    radii: np.ndarray        # (N,) [m]
+    speeds: np.ndarray       # (N,) velocity limits [m/s]
+    masses: np.ndarray       # (N,) [kg]
+    goals: np.ndarray        # (N, 2) [m]
+    active: np.ndarray       # (N,) bool: still flying (not parked at its goal)
+    obstacles: "ObstacleSet"  # static geometry
+    size: tuple[float, float]  # region width, height [m]
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact that began: two shapes started touching (a result, not a crash)."""
+
+    time: float   # [s]
+    a: str        # UAV name
+    b: str        # other UAV's or obstacle's name
+    a_index: int  # UAV index
+    b_index: int  # UAV index, or -1 - obstacle index for an obstacle
+
+
+class Engine(Protocol):
+    """What the loop steps: the UAVs' state, the contact log, one step, parking."""
+
+    positions: np.ndarray    # (N, 2) [m]
+    velocities: np.ndarray   # (N, 2) [m/s]
+    active: np.ndarray       # (N,) bool
+    n_active: int
+    time: float              # [s]
+    contacts: list[Contact]
+    reach: float             # [m] a UAV farther than this from everything needs no contact check
+
+    def step(self, command: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
+        """Advance one control period under ``command`` (``free``: UAVs far from everything)."""
+
+    def park(self, i: int) -> None:
+        """UAV i has arrived: it stops and leaves the flight."""
+
+
+class ForceController(Protocol):
+    """A controller whose command is forces, flown on the pymunk airspace."""
+
+    @property
+    def name(self) -> str:
+        """The controller's name in summaries and CSVs (read-only)."""
+
+    def __call__(self, obs: Observation) -> Forces:
+        """One force per UAV, shape (N, 2) [N]; rows of inactive UAVs are ignored."""
+
+
+@runtime_checkable
+class VelocityController(Protocol):
+    """A controller whose command is preferred velocities, flown on its own engine."""
+
+    @property
+    def name(self) -> str:
+        """The controller's name in summaries and CSVs (read-only)."""
+
+    def make_engine(self, world: "WorldSpec") -> Engine:
+        """A fresh engine for one flight of ``world``."""
+
+    def __call__(self, obs: Observation) -> Velocities:
+        """One preferred velocity per UAV, shape (N, 2) [m/s]."""
