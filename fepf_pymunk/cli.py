@@ -165,13 +165,8 @@ def _snapshot(args, world):
         raise InputError(args.snapshot, "--snapshot", "expected FILE.png@SECONDS")
     from fepf_pymunk import atomic
     atomic.check_target(path, "--snapshot", suffixes=(".png",))
-    try:
-        t = float(when)
-    except ValueError:
-        raise InputError(args.snapshot, "--snapshot", f"{when!r} is not a number of seconds") from None
-    if not 0 <= t <= world.max_time:
-        raise InputError(args.snapshot, "--snapshot", f"the time must be within the flight, 0 to max_time "
-                                                      f"({world.max_time:g} s), got {when}")
+    from fepf_pymunk.explain import moment
+    t = moment(when, world, args.snapshot, "--snapshot")
     if args.zoom is not None and not args.zoom > 0:
         raise InputError(args.snapshot, "--zoom", f"must be > 0 m, got {args.zoom}")
     if args.follow is not None and args.follow not in [u.name for u in world.uavs]:

@@ -49,6 +49,18 @@ def describe(params: FepfParams) -> str:
     return "\n".join(lines)
 
 
+def moment(when: str, world, source: str, flag: str) -> float:
+    """The SECONDS of an option's WHAT@SECONDS: a number within the flight, 0 to max_time."""
+    try:
+        t = float(when)
+    except ValueError:
+        raise InputError(source, flag, f"{when!r} is not a number of seconds") from None
+    if not 0 <= t <= world.max_time:
+        raise InputError(source, flag, f"the time must be within the flight, 0 to max_time "
+                                       f"({world.max_time:g} s), got {when}")
+    return t
+
+
 class ExplainAt:
     """Wraps a fuzzy controller and keeps its explanation for one UAV at the first step at
     or after a given time; flies exactly like the controller it wraps."""
@@ -66,13 +78,7 @@ class ExplainAt:
         if not sep or name not in names:
             raise InputError(world.source, "--explain", f"expected UAV@SECONDS with a UAV of {', '.join(names)}, "
                                                         f"got {spec!r}")
-        try:
-            at = float(when)
-        except ValueError:
-            raise InputError(world.source, "--explain", f"{when!r} is not a number of seconds") from None
-        if not 0 <= at <= world.max_time:
-            raise InputError(world.source, "--explain", f"the time must be within the flight, 0 to max_time "
-                                                        f"({world.max_time:g} s), got {when}")
+        at = moment(when, world, world.source, "--explain")
         if not hasattr(controller, "explain"):
             raise InputError(world.source, "--explain", f"controller {controller.name!r} has no rules to explain")
         return cls(controller, names.index(name), at)

@@ -153,27 +153,33 @@ class Circle(ObstacleSpec):
 
 
 @dataclass(frozen=True)
-class Polygon(ObstacleSpec):
-    """A simple polygon, concave allowed: the physics keeps its true shape."""
+class _Vertices(ObstacleSpec):
+    """A kind given by its points: steered by their convex hull, written as their list."""
 
     vertices: tuple[Point, ...] = ()   # [m]
+
+    def hull(self) -> np.ndarray:
+        return convex_hull(np.array(self.vertices))
+
+    def toml_value(self, pair, num) -> str:
+        return "[" + ", ".join(pair(p) for p in self.vertices) + "]"
+
+
+@dataclass(frozen=True)
+class Polygon(_Vertices):
+    """A simple polygon, concave allowed: the physics keeps its true shape."""
+
     kind: ClassVar[str] = "polygon"
     label: ClassVar[str] = "polygon"
 
     def outline(self) -> np.ndarray:
         return ccw(dedupe_consecutive(np.array(self.vertices)))
 
-    def hull(self) -> np.ndarray:
-        return convex_hull(np.array(self.vertices))
-
     def describe(self) -> str:
         return "concave polygon" if len(self.outline()) != len(self.hull()) else "convex polygon"
 
     def convex_pieces(self) -> list[np.ndarray]:
         return triangulate(self.outline())   # exact ear clipping: the physics keeps a U a U
-
-    def toml_value(self, pair, num) -> str:
-        return "[" + ", ".join(pair(p) for p in self.vertices) + "]"
 
     @classmethod
     def parse(cls, t: Table, name: str) -> "Polygon":
@@ -188,21 +194,14 @@ class Polygon(ObstacleSpec):
 
 
 @dataclass(frozen=True)
-class PointCloud(ObstacleSpec):
+class PointCloud(_Vertices):
     """Points (a lidar return, say): the obstacle is their convex hull."""
 
-    vertices: tuple[Point, ...] = ()   # [m]
     kind: ClassVar[str] = "points"
     label: ClassVar[str] = "point cloud"
 
     def outline(self) -> np.ndarray:
         return self.hull()
-
-    def hull(self) -> np.ndarray:
-        return convex_hull(np.array(self.vertices))
-
-    def toml_value(self, pair, num) -> str:
-        return "[" + ", ".join(pair(p) for p in self.vertices) + "]"
 
     @classmethod
     def parse(cls, t: Table, name: str) -> "PointCloud":
