@@ -1,4 +1,5 @@
-"""A small progress bar on stderr: throttled, with a time-left estimate; silent when asked."""
+"""A small progress bar on stderr: throttled, with a time-left estimate; silent when asked
+and whenever stderr is not a terminal."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ class Progress:
     def __init__(self, total: int, label: str, enabled: bool = True, stream=None, every: float = 0.2):
         self.total = max(1, int(total))
         self.label = label
-        self.enabled = enabled
         self.stream = stream or sys.stderr
+        # a bar only on a terminal: in a pipe, a log or a CI transcript it would be noise
+        self.enabled = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
         self.every = every
         self.start = time.perf_counter()
         self._last = 0.0

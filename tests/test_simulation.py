@@ -73,3 +73,18 @@ def test_a_long_flight_shows_progress_only_on_a_terminal(monkeypatch):
         shown = fly(world, make_controller("epf", world), progress=True)
         assert ("flying head-on [" in stream.getvalue()) == expect
         assert shown.positions.tobytes() == quiet.positions.tobytes()  # the bar never changes a flight
+
+
+def test_progress_bars_are_silent_off_a_terminal():
+    """Every bar (render, compare, GA, long flights) is off when stderr is not a terminal."""
+    import io
+    from fepf_pymunk.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    for stream, shown in ((io.StringIO(), False), (Tty(), True)):
+        bar = Progress(10, "x", stream=stream, every=0.0)
+        bar.update(5)
+        bar.close()
+        assert bool(stream.getvalue()) == shown
