@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 
 import hostile
 
-CI_EXAMPLES = int(os.environ.get("FEPF_HOSTILE_EXAMPLES", "150"))
+CI_EXAMPLES = int(os.environ.get("FEPF_HOSTILE_EXAMPLES", "60"))   # ~40 s; bench/bench_hostile.py runs 1,000
 TIME_BOUND_S = 60.0   # generous on a loaded 2-core machine; the bench uses 30 s
 
 
