@@ -27,7 +27,7 @@ from matplotlib.patches import Circle, Polygon  # noqa: E402
 from fepf_pymunk.controllers import make_controller  # noqa: E402
 from fepf_pymunk.generator import generate  # noqa: E402
 from fepf_pymunk.render.video import VideoSettings, frame_times, render_video  # noqa: E402
-from fepf_pymunk.simulation import fly  # noqa: E402
+from fepf_pymunk.simulation import Watch, fly  # noqa: E402
 
 WIDTH, FPS = 960, 30
 
@@ -62,11 +62,11 @@ def matplotlib_frames(flight, times) -> float:
 def main() -> None:
     world = generate(14, seed=0, n_obstacles=6)
     controller = make_controller("fepf", world)
-    flight = fly(world, controller, max_time=60.0)
+    flight = fly(world, controller, max_time=60.0, watch=Watch())
     settings = VideoSettings(width=WIDTH, fps=FPS, speedup=1.0, progress=False)
     times = frame_times(flight, settings)
     t0 = time.perf_counter()
-    n = render_video(flight, "/tmp/bench-render.mp4", settings, controller=controller)
+    n = render_video(flight, "/tmp/bench-render.mp4", settings)
     total = time.perf_counter() - t0
     ours = total / n
     ref = matplotlib_frames(flight, times[::30][:60])

@@ -114,44 +114,47 @@ def _cmd_run(args) -> int:
     snapshot_path, snapshot_t = _snapshot(args, world)
     flights: list = []
     summaries: list[dict] = []
-    probe = None
+    explaining = None
     for name in names:
         rng = np.random.default_rng(args.seed)
         controller = build_controller(name, world, args.params if name == "fepf" else None, rng)
-        if args.explain and len(flights) == 0:
-            from fepf_pymunk.explain import ExplainAt
-            probe = ExplainAt.parse(controller, world, args.explain)
-            controller = probe
+        watch = None
+        if args.explain and not flights:
+            from fepf_pymunk.explain import explain_request
+            watch = explaining = explain_request(controller, world, args.explain)
+        elif (video is not None or args.snapshot) and not flights:  # the pictures show the first flight
+            from fepf_pymunk.simulation import Watch
+            follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
+            watch = Watch(follow=follow, start=0.0 if video is not None else snapshot_t)
         flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=budget,
-                     progress=not args.quiet)
-        flights.append((flight, getattr(controller, "controller", controller)))
+                     progress=not args.quiet, watch=watch)
+        flights.append(flight)
         summaries.append(summarize(flight))
         print(table(summaries[-1]))
         if len(names) > 1:
             print()
-    if probe is not None:
+    if explaining is not None:
         from fepf_pymunk.explain import format_explanation
+        rules = next((d.rules for d in flights[0].decisions.values() if d.rules is not None), None)
         print()
-        print(format_explanation(probe.result, world) if probe.result else
-              f"--explain: the run ended before t = {probe.at:g} s or the UAV had parked")
+        print(format_explanation(rules, world) if rules else
+              f"--explain: the run ended before t = {explaining.start:g} s or the UAV had parked")
     if args.json:
         payload = summaries[0] if len(summaries) == 1 else {"world": world.name, "runs": summaries}
         atomic.write_text(args.json, json.dumps(payload, indent=2) + "\n")
         print(f"wrote {args.json}")
     if args.plot:
         from fepf_pymunk.plots import plot_trajectories
-        plot_trajectories([f for f, _ in flights], args.plot)
+        plot_trajectories(flights, args.plot)
         print(f"wrote {args.plot}")
     if args.snapshot:
         from fepf_pymunk.render.video import VideoSettings, render_snapshot
-        flight, controller = flights[0]
-        render_snapshot(flight, snapshot_path, snapshot_t, VideoSettings(width=args.width, follow=args.follow),
-                        controller=controller, zoom_m=args.zoom)
+        render_snapshot(flights[0], snapshot_path, snapshot_t, VideoSettings(width=args.width, follow=args.follow),
+                        zoom_m=args.zoom)
         print(f"wrote {snapshot_path} (t = {snapshot_t:g} s)")
     if video is not None:
         from fepf_pymunk.render.video import render_video
-        flight, controller = flights[0]
-        frames = render_video(flight, args.video, video, controller=controller)
+        frames = render_video(flights[0], args.video, video)
         print(f"wrote {args.video} ({frames} frames, {video.width} px wide, {video.fps} fps, x{video.speedup:g})")
     return 0
 

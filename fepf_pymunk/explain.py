@@ -61,32 +61,21 @@ def moment(when: str, world, source: str, flag: str) -> float:
     return t
 
 
-class ExplainAt:
-    """Wraps a fuzzy controller and keeps its explanation for one UAV at the first step at
-    or after a given time; flies exactly like the controller it wraps."""
+def explain_request(controller, world, spec: str):
+    """The ``simulation.Watch`` for ``--explain UAV@SECONDS``: the loop records the UAV's
+    rules at the first step at or after that time where it flies."""
+    from fepf_pymunk.simulation import Watch
+    from fepf_pymunk.step import Explaining
 
-    def __init__(self, controller, uav: int, at: float):
-        self.controller, self.uav, self.at = controller, uav, at
-        self.name = controller.name
-        self.threshold = getattr(controller, "threshold", None)
-        self.result: dict | None = None
-
-    @classmethod
-    def parse(cls, controller, world, spec: str) -> "ExplainAt":
-        name, sep, when = spec.rpartition("@")
-        names = [u.name for u in world.uavs]
-        if not sep or name not in names:
-            raise InputError(world.source, "--explain", f"expected UAV@SECONDS with a UAV of {', '.join(names)}, "
-                                                        f"got {spec!r}")
-        at = moment(when, world, world.source, "--explain")
-        if not hasattr(controller, "explain"):
-            raise InputError(world.source, "--explain", f"controller {controller.name!r} has no rules to explain")
-        return cls(controller, names.index(name), at)
-
-    def __call__(self, obs):
-        if self.result is None and obs.time >= self.at - 1e-9 and obs.active[self.uav]:
-            self.result = {"time": obs.time, **self.controller.explain(obs, self.uav)}
-        return self.controller(obs)
+    name, sep, when = spec.rpartition("@")
+    names = [u.name for u in world.uavs]
+    if not sep or name not in names:
+        raise InputError(world.source, "--explain", f"expected UAV@SECONDS with a UAV of {', '.join(names)}, "
+                                                    f"got {spec!r}")
+    at = moment(when, world, world.source, "--explain")
+    if not isinstance(controller, Explaining):
+        raise InputError(world.source, "--explain", f"controller {controller.name!r} has no rules to explain")
+    return Watch(follow=names.index(name), start=at, once=True)
 
 
 def format_explanation(result: dict, world) -> str:

@@ -21,7 +21,7 @@ from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.separation import SeparationMeter, meter_step
-from fepf_pymunk.step import Engine, VelocityController
+from fepf_pymunk.step import Decisions, Engine, Explaining, VelocityController
 from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
 
@@ -37,6 +37,18 @@ class RegionExit:
     time: float   # [s]
     uav: str
     index: int
+
+
+@dataclass(frozen=True)
+class Watch:
+    """What the loop records of an explaining controller's decisions (step.Explaining):
+    at every recorded state from ``start`` [s] on the merged ellipses in use and, for UAV
+    ``follow``, its rule strengths; with ``once``, only at the first control step (recorded
+    or not) where ``follow`` flies, for an explanation of one moment."""
+
+    follow: int | None = None  # UAV index
+    start: float = 0.0         # [s]
+    once: bool = False
 
 
 @dataclass
@@ -69,6 +81,12 @@ class Flight:
     clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
     record_every: int = 1      # K: every K-th state was recorded (and the last)
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
+    ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
+    decisions: dict[int, Decisions] = field(default_factory=dict)  # control step -> what it decided (Watch)
+
+    def decided(self, k: int) -> Decisions | None:
+        """The controller's decisions at recorded state ``k``, if the loop watched it."""
+        return self.decisions.get(int(self.recorded_steps[k])) if len(self.recorded_steps) > k else None
 
     @property
     def sim_time(self) -> float:
@@ -166,7 +184,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
         give_up_after: float | None = None, record_every: int = 1,
         threshold_reading: str = THRESHOLD_READING, budget: Budget = Budget(),
-        progress: bool = False) -> Flight:
+        progress: bool = False, watch: Watch | None = None) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
@@ -182,6 +200,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     time; only when stderr is a terminal).
     ``record_every`` K: keep every K-th state (and the last) in the trajectory arrays, for
     long or large flights; the metrics are measured at every step whatever K is.
+    ``watch``: record the controller's decisions (``Watch``; a controller that is not
+    ``step.Explaining`` has none to record), for the video and explanations.
     """
     if record_every < 1:
         raise ValueError(f"record_every must be at least 1, got {record_every}")
@@ -250,12 +270,16 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     clock = _time.perf_counter
     bar = None
     show_after = clock() + PROGRESS_AFTER_S if progress and sys.stderr.isatty() else math.inf
+    watched = watch is not None and isinstance(controller, Explaining)
+    decisions: dict[int, Decisions] = {}
     while step < max_steps and air.n_active:
         t_obs = clock()
         s0 = slot(step)
         before, flying = slot_pos[s0], slot_act[s0]
         obs = Observation(time=air.time, dt=dt, positions=before, velocities=slot_vel[s0], radii=radii,
                           speeds=speeds, masses=masses, goals=goals, active=flying, obstacles=obstacles, size=size)
+        if watched:
+            watched = _watch_step(controller, obs, step, k, watch, decisions)
         t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = clock()
@@ -309,4 +333,21 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   clock={"observe": t_observe, "controller": t_controller, "physics": t_physics},
                   threshold=float(threshold), threshold_reading=threshold_reading,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
-                  record_every=k, recorded_steps=recorded[:n_recorded])
+                  record_every=k, recorded_steps=recorded[:n_recorded],
+                  ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),
+                  decisions=decisions)
+
+
+def _watch_step(controller, obs: Observation, step: int, record_every: int, watch, decisions: dict) -> bool:
+    """Record what ``controller`` decided at ``step`` if ``watch`` asks for it; whether to
+    keep watching."""
+    if obs.time < watch.start - 1e-9:
+        return True
+    if watch.once:
+        if watch.follow is not None and obs.active[watch.follow]:
+            decisions[step] = controller.decisions(obs, watch.follow)
+            return False
+        return True
+    if step % record_every == 0:  # a recorded state
+        decisions[step] = controller.decisions(obs, watch.follow)
+    return True

@@ -97,3 +97,24 @@ class VelocityController(Protocol):
 
     def __call__(self, obs: Observation) -> Velocities:
         """One preferred velocity per UAV, shape (N, 2) [m/s]."""
+
+
+class Decisions(NamedTuple):
+    """What a controller decided at one step beyond its command, for pictures and
+    explanations: recorded by the loop (``simulation.Watch``) so a renderer reads data and
+    never calls controller internals."""
+
+    merged: tuple[int, ...]   # blocking pairs (indices into ``Flight.ellipses``) some UAV steers by
+    rules: dict | None        # the followed UAV's inputs and rule strengths (``Fepf.explain``), or None
+
+
+@runtime_checkable
+class Explaining(Protocol):
+    """A controller that can say why it commands what it does (FEPF)."""
+
+    @property
+    def ellipses(self) -> tuple:
+        """The ``ellipse.Ellipse`` of each blocking pair it may merge, in index order."""
+
+    def decisions(self, obs: Observation, follow: int | None) -> Decisions:
+        """The merged ellipses in use at ``obs`` and, for UAV ``follow``, its rules."""

@@ -8,7 +8,7 @@ from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.render.frames import colour
 from fepf_pymunk.render.video import VideoSettings, frame_times, render_video
 from fepf_pymunk.render.viewport import Viewport
-from fepf_pymunk.simulation import fly
+from fepf_pymunk.simulation import Watch, fly
 from fepf_pymunk.world import load_world
 
 imageio = pytest.importorskip("imageio.v2")
@@ -17,7 +17,7 @@ imageio = pytest.importorskip("imageio.v2")
 @pytest.fixture(scope="module")
 def flight():
     world = load_world(WORLDS / "training.toml")
-    return fly(world, make_controller("fepf", world), max_time=12.0), make_controller("fepf", world)
+    return fly(world, make_controller("fepf", world), max_time=12.0, watch=Watch(follow=0))
 
 
 def decode(path):
@@ -36,10 +36,9 @@ def test_viewport_is_the_only_conversion():
 
 
 def test_mp4_frames_size_and_uav_positions(flight, tmp_path):
-    flight, controller = flight
     settings = VideoSettings(width=480, fps=10, speedup=3.0, progress=False)
     out = tmp_path / "t.mp4"
-    n = render_video(flight, out, settings, controller=controller)
+    n = render_video(flight, out, settings)
     frames, meta = decode(out)
     assert n == len(frame_times(flight, settings)) == len(frames)
     assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
@@ -62,7 +61,6 @@ def test_mp4_frames_size_and_uav_positions(flight, tmp_path):
 
 
 def test_interrupted_render_leaves_nothing(flight, tmp_path, monkeypatch):
-    flight, controller = flight
     from fepf_pymunk.render import frames as frames_module
     calls = {"n": 0}
     real = frames_module.draw_frame
@@ -75,16 +73,14 @@ def test_interrupted_render_leaves_nothing(flight, tmp_path, monkeypatch):
     monkeypatch.setattr(frames_module, "draw_frame", failing)
     out = tmp_path / "broken.mp4"
     with pytest.raises(KeyboardInterrupt):
-        render_video(flight, out, VideoSettings(width=320, fps=10, progress=False), controller=controller)
+        render_video(flight, out, VideoSettings(width=320, fps=10, progress=False))
     assert list(tmp_path.iterdir()) == []
 
 
 def test_follow_panel_changes_the_picture(flight, tmp_path):
-    flight, controller = flight
     plain, followed = tmp_path / "a.mp4", tmp_path / "b.mp4"
-    render_video(flight, plain, VideoSettings(width=480, fps=5, speedup=6, progress=False), controller=controller)
-    render_video(flight, followed, VideoSettings(width=480, fps=5, speedup=6, follow="UAV1", progress=False),
-                 controller=controller)
+    render_video(flight, plain, VideoSettings(width=480, fps=5, speedup=6, progress=False))
+    render_video(flight, followed, VideoSettings(width=480, fps=5, speedup=6, follow="UAV1", progress=False))
     a, _ = decode(plain)
     b, _ = decode(followed)
     assert len(a) == len(b)
@@ -111,7 +107,7 @@ def test_video_and_plot_from_the_command_line(tmp_path):
 def test_the_last_frame_is_the_flights_last_moment(flight):
     """The final count is on screen: the last frame is at the flight's end, whatever the
     frame spacing (a 4/4 flight never ends on 'arrived 3/4')."""
-    f, _ = flight
+    f = flight
     for fps, speedup in ((30, 4.0), (7, 3.3), (1, 50.0)):
         t = frame_times(f, VideoSettings(fps=fps, speedup=speedup))
         assert t[-1] == f.sim_time and np.all(np.diff(t) > 0)

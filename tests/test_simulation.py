@@ -1,9 +1,11 @@
 """The loop: deterministic, bit for bit; metrics agree with the trajectories."""
 
 import json
+import math
 import sys
 
 import numpy as np
+import pytest
 
 from conftest import WORLDS, run_cli
 
@@ -88,3 +90,39 @@ def test_progress_bars_are_silent_off_a_terminal():
         bar.update(5)
         bar.close()
         assert bool(stream.getvalue()) == shown
+
+
+def test_watching_records_decisions_and_changes_nothing():
+    """The loop records the merged ellipses in use and the followed UAV's rules at every
+    recorded state; the flight itself is the unwatched one bit for bit."""
+    from fepf_pymunk.controllers.fields import KIND_MERGED
+    from fepf_pymunk.simulation import Watch
+    world = load_world(WORLDS / "training.toml")
+    controller = make_controller("fepf1", world)
+    plain = fly(world, controller, max_time=60.0, record_every=3)
+    watched = fly(world, controller, max_time=60.0, record_every=3, watch=Watch(follow=2))
+    assert np.array_equal(plain.positions, watched.positions) and not plain.decisions
+    assert sorted(watched.decisions) == [s for s in watched.recorded_steps.tolist() if s % 3 == 0 and s < watched.steps]
+    assert len(watched.ellipses) == len(controller.blocking) > 0
+    seen_merged = 0
+    for k in range(0, len(watched.times) - 1, 7):
+        decided = watched.decided(k)
+        obs = watched.observation(k)
+        inter = controller.interactions(obs)  # the reference step's own rows: which pairs it merged
+        assert decided.merged == tuple(sorted(set(inter.other[inter.kind == KIND_MERGED].tolist())))
+        seen_merged += bool(decided.merged)
+        if obs.active[2]:
+            assert decided.rules["uav"] == 2 and decided.rules == controller.explain(obs, 2)
+        else:
+            assert decided.rules is None
+    assert seen_merged  # the training world's narrow gap is steered by as one ellipse
+
+
+def test_watch_once_records_the_first_step_from_its_start():
+    from fepf_pymunk.simulation import Watch
+    world = load_world(WORLDS / "training.toml")
+    flight = fly(world, make_controller("fepf1", world), max_time=20.0, record_every=4,
+                 watch=Watch(follow=1, start=7.33, once=True))
+    (step, decided), = flight.decisions.items()
+    assert step == math.ceil(7.33 / world.dt - 1e-9) and decided.rules["time"] == pytest.approx(step * world.dt)
+    assert fly(world, make_controller("apf", world), max_time=2.0, watch=Watch()).decisions == {}  # nothing to say

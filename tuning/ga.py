@@ -184,12 +184,12 @@ def render_task(task: tuple) -> str:
     from fepf_pymunk.controllers.fepf import Fepf
     from fepf_pymunk.params import FepfParams
     from fepf_pymunk.render.video import VideoSettings, render_video
-    from fepf_pymunk.simulation import fly
+    from fepf_pymunk.simulation import Watch, fly
     world = load_world(world_path)
     params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
     controller = Fepf.build(world, params)
-    flight = fly(world, controller, threshold=threshold_m)
-    render_video(flight, out, VideoSettings(width=width, speedup=speedup, progress=False), controller=controller)
+    flight = fly(world, controller, threshold=threshold_m, watch=Watch())
+    render_video(flight, out, VideoSettings(width=width, speedup=speedup, progress=False))
     return str(out)
 
 

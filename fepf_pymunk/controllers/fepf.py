@@ -12,13 +12,14 @@ import numpy as np
 
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
-from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, field_to_force,
-                                            find_interactions, goal_fade, total_field)
+from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, blocking_users,
+                                            field_to_force, find_interactions, goal_fade, total_field)
 from fepf_pymunk.controllers.kernel import KernelData, fepf_forces
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
 from fepf_pymunk.params import FepfParams
+from fepf_pymunk.step import Decisions
 from fepf_pymunk.world import WorldSpec
 
 
@@ -78,6 +79,18 @@ class Fepf:
             m_r = m_r * goal_fade(obs, inter, self.threshold)
         return field_to_force(obs, total_field(obs, m_a, inter, m_r, rotated=True))
 
+    @property
+    def ellipses(self) -> tuple:
+        return tuple(pair.ellipse for pair in self.blocking)
+
+    def decisions(self, obs: Observation, follow: int | None) -> Decisions:
+        """step.Explaining: the blocking pairs some UAV steers by as one ellipse, and the
+        followed UAV's rules (None when it has parked)."""
+        merged = tuple(b for b, pair in enumerate(self.blocking)
+                       if len(blocking_users(obs, pair, self.reach, self.threshold)[0]))
+        rules = self.explain(obs, follow) if follow is not None and obs.active[follow] else None
+        return Decisions(merged, rules)
+
     def explain(self, obs: Observation, uav: int) -> dict:
         """Why UAV ``uav`` does what it does at this step: every rule's firing strength."""
         goal, vel = fis_inputs_attractive(obs)
@@ -103,7 +116,7 @@ class Fepf:
             obstacles.append({"obstacle": label, "OBSDIST": float(inter.clearance[row]),
                               "ANGDIFF": float(inter.angdiff[row]), "m_r": float(m_r[n]),
                               "rules": [(t, float(s)) for t, s in zip(texts2, w2[n])]})
-        return {"uav": uav, "GOALDIST": float(goal[uav]), "VELDIFF": float(vel[uav]),
+        return {"uav": uav, "time": float(obs.time), "GOALDIST": float(goal[uav]), "VELDIFF": float(vel[uav]),
                 "m_a": float(self.fis1(goal[uav:uav + 1], vel[uav:uav + 1])[0]),
                 "attractive_rules": [(t, float(s)) for t, s in zip(texts1, w1)],
                 "obstacles": obstacles}

@@ -15,7 +15,6 @@ import numpy as np
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
-from fepf_pymunk.controllers.base import Observation  # noqa: E402
 from fepf_pymunk.render.viewport import Viewport  # noqa: E402
 from fepf_pymunk.simulation import Flight  # noqa: E402
 
@@ -66,23 +65,14 @@ class Scene:
 
     flight: Flight
     viewport: Viewport
-    controller: object | None = None
     follow: int | None = None
     _background: pygame.Surface | None = field(default=None, repr=False)
     _static: dict = field(default_factory=dict, repr=False)   # fonts, outlines: kept for the whole render
-    _step: dict = field(default_factory=dict, repr=False)     # answers for the current control step only
 
     def _once(self, key, make):
         if key not in self._static:
             self._static[key] = make()
         return self._static[key]
-
-    def _per_step(self, key, k: int, make):
-        if self._step.get("k") != k:
-            self._step = {"k": k}
-        if key not in self._step:
-            self._step[key] = make()
-        return self._step[key]
 
     @property
     def separation_so_far(self) -> np.ndarray:
@@ -120,28 +110,21 @@ class Scene:
         self._background = surf
         return surf
 
-    # ---- per-step queries (cached: several frames share a control step) ---------
-    def observation(self, k: int) -> Observation:
-        return self.flight.observation(k)
-
+    # ---- what the controller decided (recorded by the loop: simulation.Watch) -----
     def merged_ellipses(self, k: int) -> list:
-        """Outlines of the blocking ellipses some UAV steers by at step k."""
-        blocking = getattr(self.controller, "blocking", ())
-        if not blocking:
+        """Outlines of the blocking ellipses some UAV steers by at recorded state k."""
+        decided = self.flight.decided(k)
+        if decided is None:
             return []
-
-        def active():
-            from fepf_pymunk.controllers.fields import blocking_users
-            obs = self.observation(k)
-            reach, tau = self.controller.reach, self.controller.threshold
-            return [self._once(("ellipse", b), lambda: self.viewport.to_px(pair.ellipse.boundary(72)).tolist())
-                    for b, pair in enumerate(blocking) if len(blocking_users(obs, pair, reach, tau)[0])]
-        return self._per_step("merged", k, active)
+        return [self._once(("ellipse", b), lambda: self.viewport.to_px(self.flight.ellipses[b].boundary(72)).tolist())
+                for b in decided.merged]
 
     def explanation(self, k: int) -> dict | None:
-        if self.follow is None or not hasattr(self.controller, "explain") or not self.flight.active[k, self.follow]:
+        """The followed UAV's rule strengths at recorded state k, if the loop recorded them."""
+        decided = self.flight.decided(k)
+        if self.follow is None or decided is None or decided.rules is None:
             return None
-        return self._per_step("explained", k, lambda: self.controller.explain(self.observation(k), self.follow))
+        return decided.rules if decided.rules["uav"] == self.follow else None
 
 
 def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:

@@ -69,8 +69,9 @@ def _raw_frames(surf):
     return "rgb24", lambda: pygame.image.tobytes(surf, "RGB")
 
 
-def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings(), controller=None) -> int:
-    """Render and encode; returns the number of frames written."""
+def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings()) -> int:
+    """Render and encode; returns the number of frames written. The merged ellipses and the
+    followed UAV's rules are drawn from what the loop recorded (fly with a ``Watch``)."""
     import pygame
 
     viewport = Viewport.fit(flight.world.size, settings.width)
@@ -80,7 +81,7 @@ def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings()
         if settings.follow not in names:
             raise ValueError(f"--follow: no UAV named {settings.follow!r} (choose from {', '.join(names)})")
         follow = names.index(settings.follow)
-    scene = frames.Scene(flight, viewport, controller=controller, follow=follow)
+    scene = frames.Scene(flight, viewport, follow=follow)
     times = frame_times(flight, settings)
     surf = pygame.Surface(viewport.pixels)
     pix_fmt, grab = _raw_frames(surf)
@@ -104,7 +105,7 @@ def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings()
     return len(times)
 
 
-def render_snapshot(flight: Flight, path, t: float, settings: VideoSettings = VideoSettings(), controller=None,
+def render_snapshot(flight: Flight, path, t: float, settings: VideoSettings = VideoSettings(),
                     zoom_m: float | None = None) -> None:
     """One frame of the video at time ``t`` [s] as a PNG; ``zoom_m``: a square view that
     many metres either side of the followed UAV (or of the region's centre)."""
@@ -118,7 +119,7 @@ def render_snapshot(flight: Flight, path, t: float, settings: VideoSettings = Vi
         k = flight.sample_at(t)
         centre = flight.positions[k, follow] if follow is not None else np.asarray(flight.world.size) / 2
         viewport = Viewport.around(centre, zoom_m, settings.width)
-    scene = frames.Scene(flight, viewport, controller=controller, follow=follow)
+    scene = frames.Scene(flight, viewport, follow=follow)
     surf = pygame.Surface(viewport.pixels)
     frames.draw_frame(scene, surf, float(t))
     with atomic.atomic_path(path) as tmp:
