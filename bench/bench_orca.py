@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.generator import GeneratorSettings, generate

@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from fepf_pymunk.errors import EXIT_BAD_INPUT, InputError, guarded
 
@@ -71,11 +70,11 @@ def _cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if bad else 0
 
 
-def build_controller(name, world, params=None, rng=None):
+def build_controller(name, world, params=None):
     """A controller by name; a bad name is bad input like a bad file."""
     from fepf_pymunk.controllers import make_controller
     try:
-        return make_controller(name, world, params=params, rng=rng)
+        return make_controller(name, world, params=params)
     except ValueError as exc:
         raise InputError(world.source, "--controller", str(exc)) from None
 
@@ -116,8 +115,7 @@ def _cmd_run(args) -> int:
     summaries: list[dict] = []
     explaining = None
     for name in names:
-        rng = np.random.default_rng(args.seed)
-        controller = build_controller(name, world, args.params if name == "fepf" else None, rng)
+        controller = build_controller(name, world, args.params if name == "fepf" else None)
         watch = None
         if args.explain and not flights:
             from fepf_pymunk.explain import explain_request
@@ -308,7 +306,8 @@ def _cmd_compare(args) -> int:
         rows = run_compare(controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
     finally:
         mapper.close()
-    shapes = {c: summarize(fly(shapes_world(), build_controller(c, shapes_world()))) for c in controllers}
+    world = shapes_world()
+    shapes = {c: summarize(fly(world, build_controller(c, world))) for c in controllers}
     command = ("python -m fepf_pymunk compare --paper" if args.paper else
                f"python -m fepf_pymunk compare --controllers {','.join(controllers)} --uavs "
                f"{','.join(map(str, uavs))} --cases {cases} --seed {seed}") + f" --out {args.out}"

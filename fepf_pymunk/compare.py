@@ -13,7 +13,6 @@ finished (controller, case) pairs again.
 from __future__ import annotations
 
 import csv
-import io
 import time
 import tomllib
 from dataclasses import dataclass
@@ -101,13 +100,10 @@ def read_rows(path: Path) -> list[dict]:
 
 
 def write_rows(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
+    """The CSV in case order, controllers in their first-seen order within a case."""
     order: dict[str, int] = {}
-    for r in sorted(rows, key=lambda r: (r["uavs"], r["case"], order.setdefault(r["controller"], len(order)))):
-        w.writerow(r)
-    atomic.write_text(path, buf.getvalue())
+    atomic.write_csv(path, sorted(rows, key=lambda r: (r["uavs"], r["case"],
+                                                       order.setdefault(r["controller"], len(order)))), COLUMNS)
 
 
 def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,

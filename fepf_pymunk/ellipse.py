@@ -3,9 +3,13 @@ enclose, and the nearest point on the curve for a whole batch of points."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+NEAREST_ITERATIONS = 4  # fixed-point steps of nearest_at: a few give near machine precision
 
 
 @dataclass(frozen=True)
@@ -42,34 +46,55 @@ class Ellipse:
         t = np.linspace(0, 2 * np.pi, n, endpoint=False)
         return self.world(np.stack([self.semi_major * np.cos(t), self.semi_minor * np.sin(t)], axis=-1))
 
-    def nearest(self, points: np.ndarray, iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
-        """Signed distance (negative inside) and nearest point on the ellipse for each point (M, 2).
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (negative inside) and nearest point on the ellipse for each point
+        (M, 2): ``nearest_at`` for each."""
+        pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        dist, near = np.empty(len(pts)), np.empty((len(pts), 2))
+        _nearest_many(pts, float(self.center[0]), float(self.center[1]), float(self.semi_major),
+                      float(self.semi_minor), float(np.cos(self.angle)), float(np.sin(self.angle)), dist, near)
+        shape = np.shape(points)[:-1]
+        return dist.reshape(shape), near.reshape(shape + (2,))
 
-        The trigonometry-free fixed-point iteration on the first quadrant (after
-        Chatfield's "A simple method for distance to ellipse"): each step moves the
-        parameter along the local evolute; a few steps give near machine precision.
-        """
-        q = self.local(points)
-        a, b = self.semi_major, self.semi_minor
-        px, py = np.abs(q[..., 0]), np.abs(q[..., 1])
-        tx = np.full(px.shape, np.sqrt(0.5))
-        ty = np.full(px.shape, np.sqrt(0.5))
-        for _ in range(iterations):
-            x, y = a * tx, b * ty
-            ex = (a * a - b * b) * (tx * tx * tx) / a  # products, not pow: libm-free, so compiled code agrees
-            ey = (b * b - a * a) * (ty * ty * ty) / b
-            rx, ry = x - ex, y - ey
-            qx, qy = px - ex, py - ey
-            r = np.hypot(rx, ry)
-            qn = np.maximum(np.hypot(qx, qy), 1e-300)
-            tx = np.clip((qx * r / qn + ex) / a, 0.0, 1.0)
-            ty = np.clip((qy * r / qn + ey) / b, 0.0, 1.0)
-            t = np.maximum(np.hypot(tx, ty), 1e-300)
-            tx, ty = tx / t, ty / t
-        near_local = np.stack([np.copysign(a * tx, q[..., 0]), np.copysign(b * ty, q[..., 1])], axis=-1)
-        dist = np.hypot(q[..., 0] - near_local[..., 0], q[..., 1] - near_local[..., 1])
-        inside = np.hypot(q[..., 0] / a, q[..., 1] / b) < 1.0
-        return np.where(inside, -dist, dist), self.world(near_local)
+
+@njit(cache=True, _nrt=False)
+def nearest_at(px0, py0, cx, cy, a, b, c, s):
+    """Signed distance (negative inside) from (px0, py0) to the ellipse of centre (cx, cy),
+    semi-axes a, b and major axis along (c, s), and the nearest point on it (world frame).
+
+    The trigonometry-free fixed-point iteration on the first quadrant (after Chatfield's
+    "A simple method for distance to ellipse"): each step moves the parameter along the
+    local evolute. Cubes as products, not pow (libm-free)."""
+    dx, dy = px0 - cx, py0 - cy
+    q0 = c * dx + s * dy
+    q1 = -s * dx + c * dy
+    px, py = abs(q0), abs(q1)
+    tx = math.sqrt(0.5)
+    ty = math.sqrt(0.5)
+    for _ in range(NEAREST_ITERATIONS):
+        x, y = a * tx, b * ty
+        ex = (a * a - b * b) * (tx * tx * tx) / a
+        ey = (b * b - a * a) * (ty * ty * ty) / b
+        rx, ry = x - ex, y - ey
+        qx, qy = px - ex, py - ey
+        r = math.hypot(rx, ry)
+        qn = max(math.hypot(qx, qy), 1e-300)
+        tx = min(max((qx * r / qn + ex) / a, 0.0), 1.0)
+        ty = min(max((qy * r / qn + ey) / b, 0.0), 1.0)
+        t = max(math.hypot(tx, ty), 1e-300)
+        tx, ty = tx / t, ty / t
+    n0 = math.copysign(a * tx, q0)
+    n1 = math.copysign(b * ty, q1)
+    dist = math.hypot(q0 - n0, q1 - n1)
+    if math.hypot(q0 / a, q1 / b) < 1.0:
+        dist = -dist
+    return dist, c * n0 - s * n1 + cx, s * n0 + c * n1 + cy
+
+
+@njit(cache=True)
+def _nearest_many(points, cx, cy, a, b, c, s, dist, near):
+    for m in range(points.shape[0]):
+        dist[m], near[m, 0], near[m, 1] = nearest_at(points[m, 0], points[m, 1], cx, cy, a, b, c, s)
 
 
 def fit_ellipse(points: np.ndarray) -> Ellipse:

@@ -11,9 +11,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 EPS = 1e-9  # [m] coordinates closer than this are the same point
+PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
+TINY_SQ = 1e-300           # [m^2] absolute slack of that margin, for squares too small to carry a relative one
 DENSE_PAIRS = 256  # up to this many candidate pairs, comparing every pair is cheaper than a k-d tree or a grid
 
 
@@ -250,16 +253,55 @@ class PolygonBatch:
 
     def surface(self, points: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance (negative inside) from each point (M, 2) to polygon ``rows[m]``
-        and the nearest boundary point: (M,) and (M, 2)."""
-        a, b = self.a[rows], self.b[rows]                      # (M, E, 2)
-        dist, nearest = segment_distance(points[:, None, :], a, b)
-        k = np.argmin(dist, axis=1)
-        m = np.arange(len(points))
-        d, near = dist[m, k], nearest[m, k]
-        ay, by = a[..., 1], b[..., 1]
-        px, py = points[:, None, 0], points[:, None, 1]
-        straddle = (ay > py) != (by > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = a[..., 0] + (py - ay) * (b[..., 0] - a[..., 0]) / (by - ay)
-        inside = (np.count_nonzero(straddle & (px < x_cross), axis=1) % 2) == 1
-        return np.where(inside, -d, d), near
+        and the nearest boundary point: (M,) and (M, 2) (``hull_surface_at`` for each)."""
+        points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        dist, near = np.empty(len(points)), np.empty((len(points), 2))
+        _surface_many(points, np.asarray(rows, dtype=np.int64), self.a, self.b, dist, near)
+        return dist, near
+
+
+@njit(cache=True, _nrt=False)
+def disc_surface_at(px, py, cx, cy, radius):
+    """Signed distance from (px, py) to the circle of centre (cx, cy) and the nearest point
+    on it (from the centre itself: the point to its right)."""
+    relx, rely = px - cx, py - cy
+    nrm = math.hypot(relx, rely)
+    ux, uy = (relx / nrm, rely / nrm) if nrm > 0 else (1.0, 0.0)
+    return nrm - radius, cx + radius * ux, cy + radius * uy
+
+
+@njit(cache=True, _nrt=False)
+def hull_surface_at(px, py, a, b, row):
+    """Signed distance (negative inside, by crossings) from (px, py) to padded polygon
+    ``row`` of edges a[row, e] -> b[row, e] and the nearest boundary point (the first
+    nearest edge's, as np.argmin picks)."""
+    best = np.inf
+    best_sq = np.inf  # edges surely farther than the best so far skip the hypot
+    nx = ny = 0.0
+    crossings = 0
+    for e in range(a.shape[1]):
+        ax, ay, bx, by = a[row, e, 0], a[row, e, 1], b[row, e, 0], b[row, e, 1]
+        abx, aby = bx - ax, by - ay
+        apx, apy = px - ax, py - ay
+        denom = abx * abx + aby * aby
+        t = (apx * abx + apy * aby) / (denom if denom > 0 else 1.0)
+        t = min(max(t, 0.0), 1.0)
+        qx, qy = ax + t * abx, ay + t * aby
+        ex, ey = px - qx, py - qy
+        if ex * ex + ey * ey <= best_sq:
+            d = math.hypot(ex, ey)
+            if d < best:
+                best, nx, ny = d, qx, qy
+                best_sq = d * d * PREFILTER + TINY_SQ
+        if (ay > py) != (by > py):
+            if px < ax + (py - ay) * (bx - ax) / (by - ay):
+                crossings += 1
+    if crossings % 2 == 1:
+        best = -best
+    return best, nx, ny
+
+
+@njit(cache=True)
+def _surface_many(points, rows, a, b, dist, near):
+    for m in range(points.shape[0]):
+        dist[m], near[m, 0], near[m, 1] = hull_surface_at(points[m, 0], points[m, 1], a, b, rows[m])

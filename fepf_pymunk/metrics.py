@@ -18,6 +18,9 @@ import numpy as np
 from fepf_pymunk.simulation import Flight
 
 
+AGGREGATE_WORDS = {"mean": "mean ", "min": "smallest ", "sum": "", "count": ""}  # a report column's first word
+
+
 @dataclass(frozen=True)
 class Metric:
     name: str                        # the one key: summary, JSON, CSV column, report
@@ -26,6 +29,37 @@ class Metric:
     aggregate: str                   # how a set of cases combines: "mean", "sum", "min" or "count" (of true)
     doc: str
     value: Callable[[Flight], Any]   # the raw value (floats unrounded, NaN where undefined)
+    label: str = ""                  # words for tables; by default the name without its unit
+
+    @property
+    def words(self) -> str:
+        if self.label:
+            return self.label
+        stem = self.name[:-len(self.unit) - 1] if self.unit and self.name.endswith("_" + self.unit) else self.name
+        return stem.replace("_", " ")
+
+    @property
+    def heading(self) -> str:
+        """A report column: how it aggregates, its words, its unit (``mean total path length [m]``)."""
+        return AGGREGATE_WORDS[self.aggregate] + self.words + (f" [{self.unit}]" if self.unit else "")
+
+    def combine(self, values) -> Any:
+        """The values of a set of cases combined as declared (undefined ones left out;
+        NaN when none is defined, except for sums and counts, 0)."""
+        vs = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+        if self.aggregate == "sum":
+            return sum(vs)
+        if self.aggregate == "count":
+            return sum(bool(v) for v in vs)
+        if not vs:
+            return math.nan
+        return float(np.mean(vs)) if self.aggregate == "mean" else min(vs)
+
+    def cell(self, value: Any) -> str:
+        """A report cell of a combined value."""
+        if isinstance(value, float):
+            return "-" if math.isnan(value) else f"{value:.2f}"
+        return str(value)
 
 
 def _uav_contacts(f: Flight) -> int:
@@ -39,11 +73,11 @@ def _min_separation(f: Flight) -> float:
 
 METRICS: tuple[Metric, ...] = (
     Metric("total_path_length_m", "m", float, "mean", "every UAV's path, arrived or not",
-           lambda f: f.path_length.sum()),
+           lambda f: f.path_length.sum(), "total path length"),
     Metric("arrived_path_length_m", "m", float, "mean", "the arrived UAVs' paths only",
            lambda f: f.path_length[np.isfinite(f.arrival_time)].sum()),
     Metric("min_separation_m", "m", float, "min", "smallest gap between surfaces over the flight",
-           _min_separation),
+           _min_separation, "separation"),
     Metric("contacts", "", int, "sum", "contacts that began (UAV-UAV and UAV-obstacle)", lambda f: len(f.contacts)),
     Metric("uav_contacts", "", int, "sum", "contacts between two UAVs", _uav_contacts),
     Metric("obstacle_contacts", "", int, "sum", "contacts of a UAV with an obstacle",

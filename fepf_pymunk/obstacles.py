@@ -10,7 +10,9 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from fepf_pymunk.geometry import PolygonBatch, norm2
+from numba import njit
+
+from fepf_pymunk.geometry import PolygonBatch, disc_surface_at
 
 if TYPE_CHECKING:
     from fepf_pymunk.world import ObstacleSpec
@@ -66,7 +68,7 @@ class ObstacleSet:
         return cKDTree(self.bound_center.reshape(-1, 2))
 
     @cached_property
-    def _rows(self) -> tuple[np.ndarray, np.ndarray]:
+    def rows(self) -> tuple[np.ndarray, np.ndarray]:
         """For each obstacle, its row among the circles and among the polygons (-1 if not)."""
         circle_row = np.full(len(self), -1)
         circle_row[self.circle_index] = np.arange(len(self.circle_index))
@@ -80,18 +82,17 @@ class ObstacleSet:
         (negative inside) and the nearest surface point: (M,) and (M, 2)."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         obstacle = np.asarray(obstacle, dtype=int)
-        circle_row, poly_row = self._rows
+        circle_row, poly_row = self.rows
         dist = np.empty(len(points))
         near = np.empty((len(points), 2))
         is_circle = circle_row[obstacle] >= 0
         if is_circle.any():
             r = circle_row[obstacle[is_circle]]
-            center, radius = self.circle_center[r], self.circle_radius[r]
-            rel = points[is_circle] - center
-            norm = norm2(rel)
-            unit = np.where(norm[:, None] > 0, rel / np.where(norm > 0, norm, 1.0)[:, None], (1.0, 0.0))
-            dist[is_circle] = norm - radius
-            near[is_circle] = center + radius[:, None] * unit
+            d, p = np.empty(len(r)), np.empty((len(r), 2))
+            _discs_many(np.ascontiguousarray(points[is_circle]), np.ascontiguousarray(self.circle_center[r]),
+                        np.ascontiguousarray(self.circle_radius[r]), d, p)
+            dist[is_circle] = d
+            near[is_circle] = p
         if (~is_circle).any():
             d, p = (self.hulls if hull else self.outlines).surface(points[~is_circle],
                                                                    poly_row[obstacle[~is_circle]])
@@ -112,3 +113,10 @@ class ObstacleSet:
         negative (an overlap is a contact, counted separately): (N, K) [m]."""
         dist, _ = self.surface(points, hull=False)
         return np.maximum(dist - np.asarray(radii, dtype=float)[:, None], 0.0)
+
+
+@njit(cache=True)
+def _discs_many(points, centers, radii, dist, near):
+    for m in range(points.shape[0]):
+        dist[m], near[m, 0], near[m, 1] = disc_surface_at(points[m, 0], points[m, 1], centers[m, 0], centers[m, 1],
+                                                          radii[m])

@@ -26,7 +26,6 @@ members' velocities are read, clamped and written back in one batch call each.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np

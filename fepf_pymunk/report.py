@@ -19,9 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk import atomic
+from fepf_pymunk.metrics import METRIC
 
 REFERENCE = "epf"
-METRICS = {"total_path_length_m": "total path length", "makespan_s": "makespan"}
+PAIRED = ("total_path_length_m", "makespan_s")  # Table VI and the paired statistics, in this order
+# the contacts-and-arrivals table: each metric combined over a controller's cases as declared
+SUMMARY = ("all_arrived", "contacts", "threshold_violations", "total_path_length_m", "min_separation_m")
 
 
 def finished_by_all(rows: list[dict], controllers: list[str]) -> set[tuple[int, int]]:
@@ -68,19 +71,19 @@ def ratios(rows: list[dict], controller: str, reference: str = REFERENCE) -> dic
 
 
 def summary_table(rows: list[dict], controllers: list[str]) -> list[str]:
-    lines = ["| controller | UAVs | cases | all arrived | cases with contacts | contacts | threshold violations "
-             "| mean total path [m] | smallest separation [m] |", "|---|---|---|---|---|---|---|---|---|"]
+    """Per controller and UAV count: the SUMMARY metrics combined as each declares, and
+    the number of cases with a contact."""
+    metrics = [METRIC[name] for name in SUMMARY]
+    lines = ["| controller | UAVs | cases | " + metrics[0].heading + " | cases with contacts | "
+             + " | ".join(m.heading for m in metrics[1:]) + " |", "|---" * (len(metrics) + 4) + "|"]
     for c in controllers:
         for n in sorted({r["uavs"] for r in rows}):
             rs = [r for r in rows if r["controller"] == c and r["uavs"] == n]
             if not rs:
                 continue
-            seps = [r["min_separation_m"] for r in rs if r["min_separation_m"] is not None]
-            lines.append(f"| {c} | {n} | {len(rs)} | {sum(r['all_arrived'] for r in rs)} | "
-                         f"{sum(r['contacts'] > 0 for r in rs)} | {sum(r['contacts'] for r in rs)} | "
-                         f"{sum(r['threshold_violations'] for r in rs)} | "
-                         f"{np.mean([r['total_path_length_m'] for r in rs]):.2f} | "
-                         f"{min(seps) if seps else float('nan'):.2f} |")
+            cells = [m.cell(m.combine(r[m.name] for r in rs)) for m in metrics]
+            lines.append(f"| {c} | {n} | {len(rs)} | {cells[0]} | {sum(r['contacts'] > 0 for r in rs)} | "
+                         + " | ".join(cells[1:]) + " |")
     return lines
 
 
@@ -161,11 +164,11 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
     for n in counts:
         keys = {k for k in finished if k[0] == n}
         cells = []
-        for metric in METRICS:
+        for metric in PAIRED:
+            m = METRIC[metric]
             for c in controllers:
-                vs = [r[metric] for r in rows if r["controller"] == c and (r["uavs"], r["case"]) in keys
-                      and r.get(metric) is not None]
-                cells.append(f"{np.mean(vs):.2f}" if vs else "-")
+                cells.append(m.cell(m.combine(r[metric] for r in rows
+                                              if r["controller"] == c and (r["uavs"], r["case"]) in keys)))
         lines.append(f"| {n} | {len(keys)} | " + " | ".join(cells) + " |")
     lines.append("")
     pairs = [(a, b) for i, a in enumerate(controllers) for b in controllers[i + 1:]]
@@ -175,8 +178,8 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                   "Per case, the first controller's value over the second's, over the cases every compared "
                   "controller finished; p: two-sided Wilcoxon signed-rank test of the paired values "
                   "(scipy.stats.wilcoxon).", ""]
-        for metric, label in METRICS.items():
-            lines += [f"### {label}", "", "| pair | UAVs | cases | mean ratio | median ratio | first smaller | "
+        for metric in PAIRED:
+            lines += [f"### {METRIC[metric].words}", "", "| pair | UAVs | cases | mean ratio | median ratio | first smaller | "
                       "second smaller | p |", "|---|---|---|---|---|---|---|---|"]
             for a, b in pairs:
                 for n in [*counts, None]:

@@ -14,8 +14,6 @@ rules gets the geometry only.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections import Counter
 from pathlib import Path
@@ -23,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk import atomic
-from fepf_pymunk.controllers.fields import KIND_MERGED, KIND_UAV
 
 LOOKBACK_S = 1.0   # [s] how long before a contact its decisions are read
 COLUMNS = ("controller", "uavs", "case", "time_s", "uav", "other", "kind", "shape", "approach_deg", "speed_mps",
@@ -148,12 +145,7 @@ def fly_case_contacts(task: tuple) -> list[dict]:
 
 
 def write_rows(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: r.get(k) for k in COLUMNS})
-    atomic.write_text(path, buf.getvalue())
+    atomic.write_csv(path, rows, COLUMNS)
 
 
 def summary(rows: list[dict]) -> str:

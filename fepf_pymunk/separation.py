@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from fepf_pymunk.controllers.kernel import _hull_surface
+from fepf_pymunk.geometry import disc_surface_at, hull_surface_at
 from fepf_pymunk.geometry import DENSE_PAIRS, norm2
 from fepf_pymunk.thresholds import THRESHOLD_READING, THRESHOLD_READINGS
 from fepf_pymunk.world import WorldSpec
@@ -178,8 +178,9 @@ def _obstacle_surface(px, py, k, kind, circles, outlines):
     """ObstacleSet.surface_pairs(hull=False) for one point and obstacle k: signed distance."""
     row = kind[k, 1]
     if kind[k, 0] == 1:
-        return math.hypot(px - circles[row, 0], py - circles[row, 1]) - circles[row, 2]
-    d, _, _ = _hull_surface(px, py, outlines, row)
+        d, _, _ = disc_surface_at(px, py, circles[row, 0], circles[row, 1], circles[row, 2])
+    else:
+        d, _, _ = hull_surface_at(px, py, outlines[0], outlines[1], row)
     return d
 
 
@@ -572,7 +573,7 @@ class SeparationMeter:
         obstacles = world.obstacle_set
         n, m = len(world.uavs), len(obstacles)
         radii = np.array([u.radius for u in world.uavs], dtype=float)
-        circle_row, poly_row = obstacles._rows
+        circle_row, poly_row = obstacles.rows
         kind = np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)], axis=1).reshape(-1, 2)
         circles = np.concatenate([obstacles.circle_center.reshape(-1, 2), obstacles.circle_radius.reshape(-1, 1)],
                                  axis=1)

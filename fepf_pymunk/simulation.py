@@ -21,7 +21,7 @@ from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.separation import SeparationMeter, meter_step
-from fepf_pymunk.step import Decisions, Engine, Explaining, VelocityController
+from fepf_pymunk.step import Decisions, Engine, Explaining, Fleet, VelocityController
 from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
 
@@ -94,13 +94,8 @@ class Flight:
 
     def observation(self, k: int) -> Observation:
         """What every UAV knew at recorded state ``k`` (the loop's observation then)."""
-        world = self.world
-        n = len(world.uavs)
-        return Observation(time=float(self.times[k]), dt=world.dt, positions=self.positions[k],
-                           velocities=self.velocities[k], radii=np.array([u.radius for u in world.uavs]),
-                           speeds=np.array([u.speed for u in world.uavs]), masses=np.full(n, UAV_MASS_KG),
-                           goals=np.array([u.goal for u in world.uavs], dtype=float), active=self.active[k],
-                           obstacles=world.obstacle_set, size=world.size)
+        return Fleet.of(self.world, UAV_MASS_KG).observe(float(self.times[k]), self.positions[k], self.velocities[k],
+                                                         self.active[k])
 
     def sample_at(self, t: float) -> int:
         """Index of the last recorded state at or before time ``t`` [s] (never past the end)."""
@@ -211,10 +206,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     wall = _time.perf_counter()
     air = engine_for(controller, world)
     n = len(world.uavs)
-    radii = np.array([u.radius for u in world.uavs])
-    speeds = np.array([u.speed for u in world.uavs])
-    goals = np.array([u.goal for u in world.uavs], dtype=float)
-    masses = np.full(n, UAV_MASS_KG)
+    fleet = Fleet.of(world, UAV_MASS_KG)
+    speeds, goals = fleet.speeds, fleet.goals
     w, h = (float(v) for v in world.size)
     limit = world.max_time if max_time is None else max_time
     max_steps = int(math.ceil(limit / world.dt - 1e-9))
@@ -264,7 +257,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     meter_f, meter_i, free = meter.floats, meter.ints, meter.free
 
     t_observe = t_controller = t_physics = 0.0
-    obstacles, size, dt = world.obstacle_set, world.size, world.dt
+    dt = world.dt
     gave_up = False
     step = 0
     clock = _time.perf_counter
@@ -276,8 +269,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         t_obs = clock()
         s0 = slot(step)
         before, flying = slot_pos[s0], slot_act[s0]
-        obs = Observation(time=air.time, dt=dt, positions=before, velocities=slot_vel[s0], radii=radii,
-                          speeds=speeds, masses=masses, goals=goals, active=flying, obstacles=obstacles, size=size)
+        obs = fleet.observe(air.time, before, slot_vel[s0], flying)
         if watched:
             watched = _watch_step(controller, obs, step, k, watch, decisions)
         t0 = clock()

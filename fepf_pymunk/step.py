@@ -44,6 +44,32 @@ class Observation(NamedTuple):
     size: tuple[float, float]  # region width, height [m]
 
 
+class Fleet(NamedTuple):
+    """What every observation of one flight shares: the UAVs' constants and the static
+    world, read from the world once. ``observe`` is the one way the package makes an
+    ``Observation`` (the loop each step, ``Flight.observation`` afterwards)."""
+
+    dt: float                # control period [s]
+    radii: np.ndarray        # (N,) [m]
+    speeds: np.ndarray       # (N,) velocity limits [m/s]
+    masses: np.ndarray       # (N,) [kg]
+    goals: np.ndarray        # (N, 2) [m]
+    obstacles: "ObstacleSet"
+    size: tuple[float, float]  # [m]
+
+    @classmethod
+    def of(cls, world: "WorldSpec", mass: float) -> "Fleet":
+        n = len(world.uavs)
+        return cls(world.dt, np.array([u.radius for u in world.uavs], dtype=float).reshape(n),
+                   np.array([u.speed for u in world.uavs], dtype=float).reshape(n), np.full(n, float(mass)),
+                   np.array([u.goal for u in world.uavs], dtype=float).reshape(n, 2), world.obstacle_set, world.size)
+
+    def observe(self, time: float, positions: np.ndarray, velocities: np.ndarray, active: np.ndarray) -> Observation:
+        """The observation at ``time`` [s] of UAVs at these positions [m] and velocities [m/s]."""
+        return Observation(time, self.dt, positions, velocities, self.radii, self.speeds, self.masses, self.goals,
+                           active, self.obstacles, self.size)
+
+
 @dataclass(frozen=True)
 class Contact:
     """A contact that began: two shapes started touching (a result, not a crash)."""

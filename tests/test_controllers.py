@@ -207,3 +207,34 @@ def test_membership_plot_is_written(tmp_path):
     proc = run_cli("explain", "--plot", out)
     assert proc.returncode == 0, proc.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+# ---- the step's named formulas, by hand
+def test_rotate_at_is_algorithm_ones_rotation():
+    from fepf_pymunk.controllers.fields import ALPHA, rotate_at
+    c, s = math.cos(ALPHA), math.sin(ALPHA)
+    assert rotate_at(1.0, 0.0, c, s, 1.0) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))    # R_u: +pi/4
+    assert rotate_at(1.0, 0.0, c, s, -1.0) == pytest.approx((math.sqrt(0.5), -math.sqrt(0.5)))  # R_u^T
+    assert rotate_at(0.0, 2.0, c, s, 1.0) == pytest.approx((-math.sqrt(2.0), math.sqrt(2.0)))
+
+
+def test_goal_fade_at_by_hand():
+    from fepf_pymunk.controllers.fields import goal_fade_at
+    # c = (d + d_g - rho) / 2 against tau = 2 m
+    assert goal_fade_at(3.0, 1.0, 10.0, 2.0) == 1.0     # c < 0: the line may touch it, full push
+    assert goal_fade_at(3.0, 3.0, 4.0, 2.0) == 0.5      # c = 1 = tau / 2
+    assert goal_fade_at(6.0, 6.0, 4.0, 2.0) == 0.0      # c = 4 >= tau: the line keeps clear, no push
+
+
+def test_desired_velocity_and_autopilot_by_hand():
+    from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S, autopilot_at
+    from fepf_pymunk.controllers.fields import desired_velocity_at
+    assert desired_velocity_at(0.3, 0.4, 10.0) == pytest.approx((3.0, 4.0))      # |f| = 0.5: half speed
+    assert desired_velocity_at(3.0, 4.0, 10.0) == pytest.approx((6.0, 8.0))      # saturates at full speed
+    assert desired_velocity_at(0.0, 0.0, 10.0) == (0.0, 0.0)
+    # below the thrust limit: m (v_d - v) / T
+    assert autopilot_at(1.0, 0.0, 0.0, 0.0, 2.0, 0.2, 20.0) == pytest.approx((10.0, 0.0))
+    # above it: the acceleration's norm is MAX_ACCEL, its direction kept
+    fx, fy = autopilot_at(30.0, 40.0, 0.0, 0.0, 1.5, RESPONSE_TIME_S, MAX_ACCEL)
+    assert math.hypot(fx, fy) == pytest.approx(1.5 * MAX_ACCEL) and fx / fy == pytest.approx(0.75)
+    assert all(math.isnan(v) for v in autopilot_at(math.nan, 0.0, 0.0, 0.0, 1.0, 0.2, 20.0))

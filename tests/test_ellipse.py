@@ -53,3 +53,14 @@ def test_nearest_point_matches_dense_sampling():
     assert np.allclose(np.abs(dist), brute, atol=1e-5)
     assert np.allclose(e.radial(near), 1.0, atol=1e-9)
     assert ((dist < 0) == (e.radial(pts) < 1)).all()
+
+
+def test_nearest_at_on_a_circle_by_hand():
+    """With equal semi-axes the ellipse is a circle: distance |p - c| - r along the ray."""
+    from fepf_pymunk.ellipse import nearest_at
+    d, x, y = nearest_at(4.0 + 3.0, -1.0 + 4.0, 4.0, -1.0, 2.0, 2.0, math.cos(0.7), math.sin(0.7))
+    assert (d, x, y) == pytest.approx((3.0, 4.0 + 1.2, -1.0 + 1.6), abs=1e-12)
+    d, x, y = nearest_at(4.5, -1.0, 4.0, -1.0, 2.0, 2.0, 1.0, 0.0)
+    assert (d, x, y) == pytest.approx((-1.5, 6.0, -1.0), abs=1e-12)
+    # on the major axis of an ellipse, outside: the vertex is nearest
+    assert nearest_at(10.0, 0.0, 0.0, 0.0, 5.0, 2.0, 1.0, 0.0) == pytest.approx((5.0, 5.0, 0.0), abs=1e-12)

@@ -68,3 +68,51 @@ def test_rule_table_drives_the_output():
     w = fis.fire(np.array([2.0]), np.array([0.0]))
     assert w.shape == (1, 9) and w[0, 3] == 1.0 and w.sum() == 1.0  # "A is mid and A is lo"
     assert fis.rule_texts("o")[3] == "If A is mid and A is lo then o is m"
+
+
+# ---- each compiled formula against values worked out by hand from its definition
+def test_memberships_at_by_hand():
+    from fepf_pymunk.fuzzy import memberships_at
+    p = Partition("X", ("L", "M", "H"), 0.0, 2.0, 5.0, 9.0, 20.0, low_top=1.0)  # term 0 rises 0 -> 1 on [0, 1]
+    assert memberships_at(0.5, p.packed) == (0.5, 0.0, 0.0)       # on term 0's rising edge
+    assert memberships_at(4.25, p.packed) == (0.25, 0.75, 0.0)    # (5 - 4.25) / 3 and (4.25 - 2) / 3
+    assert memberships_at(8.0, p.packed) == pytest.approx((0.0, 0.25, 0.75))
+    assert memberships_at(-3.0, p.packed) == (0.0, 0.0, 0.0)      # saturates at lo, where term 0 is 0
+    assert memberships_at(99.0, p.packed) == (0.0, 0.0, 1.0)
+
+
+def test_cut_levels_at_is_min_then_max():
+    from fepf_pymunk.fuzzy import cut_levels_at
+    rules = np.array([0, 1, 2, 1, 1, 2, 2, 2, 2], dtype=float)  # rules[3 i + j]
+    # a = (0.2, 0.8, 0), b = (0, 0.6, 0.4): rule (0, 1) -> 1 fires 0.2, (1, 1) -> 1 0.6, (1, 2) -> 2 0.4
+    assert cut_levels_at(0.2, 0.8, 0.0, 0.0, 0.6, 0.4, rules) == (0.0, 0.6, 0.4)
+
+
+def _dense_centroid(out: Partition, levels, n=2_000_001):
+    x = np.linspace(out.lo, out.hi, n)
+    mu = np.max(np.minimum(np.asarray(levels)[:, None], out.memberships(x).T), axis=0)
+    return float((x * mu).sum() / mu.sum())
+
+
+def test_centroid_at_by_hand_and_against_dense_integration():
+    from fepf_pymunk.fuzzy import centroid_at
+    out = Partition("o", ("s", "m", "l"), 0.0, 1.0, 2.0, 4.0, 6.0)
+    # term 0 alone at level 1/2: the trapezoid [0, 0] -> [1.5, 2] of height 1/2: the rectangle
+    # [0, 1.5] (area 0.75, centre 0.75) plus the right triangle [1.5, 2] (area 0.125, centre a
+    # third of its base from its upright side: 1.5 + 0.5 / 3)
+    want = (0.75 * 0.75 + 0.125 * (1.5 + 0.5 / 3)) / 0.875
+    assert centroid_at(0.5, 0.0, 0.0, out.packed_output) == pytest.approx(want, rel=1e-12)
+    for levels in ((0.5, 0.0, 0.0), (0.3, 0.7, 0.0), (0.6, 0.6, 0.2), (0.0, 0.2, 1.0), (1.0, 1.0, 1.0)):
+        assert centroid_at(*levels, out.packed_output) == pytest.approx(_dense_centroid(out, levels), abs=2e-6)
+    assert centroid_at(0.0, 0.0, 0.0, out.packed_output) == 3.0  # nothing fired: the universe's middle
+
+
+def test_infer_at_composes_the_three():
+    from fepf_pymunk.fuzzy import centroid_at, cut_levels_at, infer_at, memberships_at
+    rng = np.random.default_rng(3)
+    fis = repulsive_fis(random_genome(rng))
+    a, b = fis.inputs
+    for x1, x2 in rng.uniform(0, 1, (50, 2)) * [a.hi, b.hi]:
+        levels = cut_levels_at(*memberships_at(x1, a.packed), *memberships_at(x2, b.packed), fis.packed_rules)
+        assert infer_at(x1, x2, a.packed, b.packed, fis.packed_rules, fis.output.packed_output) \
+            == centroid_at(*levels, fis.output.packed_output) == fis(np.array([x1]), np.array([x2]))[0]

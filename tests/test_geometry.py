@@ -83,3 +83,31 @@ def test_a_big_simple_polygon_is_simple():
     circle = np.c_[np.cos(a), np.sin(a)] * 8.0
     circle[[10, 2500]] = circle[[2500, 10]]   # two far vertices swapped: now it crosses itself
     assert self_intersection(circle) is not None
+
+
+def test_disc_surface_at_by_hand():
+    from fepf_pymunk.geometry import disc_surface_at
+    assert disc_surface_at(13.0, 14.0, 10.0, 10.0, 2.0) == (3.0, 10.0 + 2.0 * 0.6, 10.0 + 2.0 * 0.8)
+    assert disc_surface_at(10.5, 10.0, 10.0, 10.0, 2.0) == (-1.5, 12.0, 10.0)   # inside: negative
+    assert disc_surface_at(10.0, 10.0, 10.0, 10.0, 2.0) == (-2.0, 12.0, 10.0)   # the centre: to its right
+
+
+def test_hull_surface_at_is_the_all_edges_distance():
+    """The compiled polygon distance (its edge pre-filter included) against the numpy
+    definition over every edge (tests/shapes_oracle.py), bit for bit, convex and concave."""
+    from shapes_oracle import hull_surface
+    from fepf_pymunk.geometry import PolygonBatch, hull_surface_at
+    rng = np.random.default_rng(11)
+    u_shape = np.array([[0, 0], [9, 0], [9, 9], [6, 9], [6, 3], [3, 3], [3, 9], [0, 9]], dtype=float)
+    polygons = [u_shape, np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float) + 20,
+                rng.uniform(-5, 5, (3, 2)) + [40, 0]]
+    batch = PolygonBatch.of(polygons)
+    for row, poly in enumerate(polygons):
+        points = rng.uniform(poly.min(axis=0) - 4, poly.max(axis=0) + 4, (2000, 2))
+        points[:len(poly)] = poly  # on the vertices
+        want_d, want_near = hull_surface(points, batch.a[row], batch.b[row])
+        got = np.array([hull_surface_at(x, y, batch.a, batch.b, row) for x, y in points])
+        assert np.array_equal(got[:, 0], want_d) and np.array_equal(got[:, 1:], want_near)
+    assert hull_surface_at(4.5, 1.0, batch.a, batch.b, 0) == (-1.0, 4.5, 0.0)  # inside the U's base, by hand
+    # in its notch, outside: 1.5 m from both walls, the first edge listed (x = 6) is the nearest
+    assert hull_surface_at(4.5, 6.0, batch.a, batch.b, 0) == (1.5, 6.0, 6.0)

@@ -205,14 +205,20 @@ def test_a_crowd_meets_a_merged_ellipse_with_no_single_obstacle_in_reach(libm_re
 
 
 def test_non_finite_positions_do_not_crash_the_compiled_step():
+    """A UAV at NaN, an infinity or 1e300 m is out of everyone's reach: the others get the
+    forces they get with it parked, finite."""
     world = load_world("worlds/shapes.toml")
     controller = make_controller("fepf1", world)
     obs = random_observation(world, np.random.default_rng(2))
+    obs.active[:] = True
     for bad in (np.nan, np.inf, -np.inf, 1e300):
         pos = obs.positions.copy()
         pos[0] = bad
         forces = controller(obs._replace(**{"positions": pos}))
-        assert forces.shape == pos.shape
+        parked = obs.active.copy()
+        parked[0] = False
+        alone = controller(obs._replace(**{"positions": pos, "active": parked}))
+        assert np.isfinite(forces[1:]).all() and np.array_equal(forces[1:], alone[1:])
 
 
 def crowd_observation(world, rng, n):
@@ -326,7 +332,8 @@ def test_hull_distance_near_a_vertex_at_subnormal_scale(write_world):
     edge pre-filter must still never skip the nearest edge (it did with a purely relative
     margin)."""
     from conftest import world_text
-    from fepf_pymunk.controllers.kernel import _hull_surface
+    from shapes_oracle import hull_surface
+    from fepf_pymunk.geometry import hull_surface_at
     world = load_world(write_world(world_text(UAV_A, """
     [[obstacle]]
     name = "tri"
@@ -339,8 +346,8 @@ def test_hull_distance_near_a_vertex_at_subnormal_scale(write_world):
     c = rng.uniform(0.3, 2.0, 100_000) * scale
     a = c * rng.uniform(0, 0.5, c.size)
     points = np.stack([c + a, a - c], axis=1)
-    dist, near = world.obstacle_set.surface_pairs(points, np.zeros(len(points), dtype=int), hull=True)
-    got = np.array([_hull_surface(x, y, hulls, 0) for x, y in points])
+    dist, near = hull_surface(points, hulls[0, 0], hulls[1, 0])  # every edge, numpy, no pre-filter
+    got = np.array([hull_surface_at(x, y, hulls[0], hulls[1], 0) for x, y in points])
     assert np.array_equal(got[:, 0], dist) and np.array_equal(got[:, 1:], near)
 
 
@@ -406,3 +413,14 @@ def test_goal_fade_by_hand(write_world):
     assert c2 < 0  # the straight line passes through the circle: no fade
     assert np.allclose(goal_fade(obs, inter, 4.0), [1 - 2.5 / 4, 1.0, 1.0, 1.0, 1.0])
     assert np.allclose(goal_fade(obs, inter, 2.0)[0], 0.0)  # the line keeps tau = 2 m: no push at all
+
+
+def test_the_compiled_step_refuses_other_obstacles():
+    """Dispatch is explicit: an observation of another world's obstacles is an error, not a
+    silent switch to the numpy composition."""
+    world, other = load_world("worlds/training.toml"), load_world("worlds/shapes.toml")
+    controller = make_controller("fepf1", world)
+    obs = random_observation(world, np.random.default_rng(0))
+    controller(obs)
+    with pytest.raises(ValueError, match="built for"):
+        controller(obs._replace(obstacles=other.obstacle_set))

@@ -2,15 +2,12 @@
 
 import json
 import math
-import sys
 
 import numpy as np
 import pytest
 
 from conftest import WORLDS, run_cli
 
-sys.path.insert(0, str(WORLDS.parent / "bench"))
-from common import random_world  # noqa: E402  (bench/common.py: the benchmarks' random worlds)
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.metrics import summarize
 from fepf_pymunk.simulation import fly

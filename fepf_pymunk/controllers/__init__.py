@@ -5,8 +5,6 @@ from __future__ import annotations
 import importlib.util
 from typing import Callable
 
-import numpy as np
-
 from fepf_pymunk.controllers.base import Controller, Observation, steer_force
 from fepf_pymunk.controllers.direct import Direct
 from fepf_pymunk.world import WorldSpec
@@ -15,7 +13,7 @@ Factory = Callable[..., Controller]
 
 def _fepf(shipped: str | None = None):
     """FEPF with a parameter file: --params, else a shipped one (plain `fepf` is FEPF1)."""
-    def factory(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+    def factory(world: WorldSpec, params: str | None = None) -> Controller:
         from fepf_pymunk.controllers.fepf import Fepf
         from fepf_pymunk.params import DEFAULT_PARAMS, SHIPPED, load_params
         if params is not None and shipped is not None:
@@ -26,7 +24,7 @@ def _fepf(shipped: str | None = None):
 
 
 def _potential(rotated: bool):
-    def factory(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+    def factory(world: WorldSpec, params: str | None = None) -> Controller:
         from fepf_pymunk.controllers.potential import PotentialField
         if params is not None:
             raise ValueError("--params is for the fuzzy controllers; APF and EPF take their documented defaults")
@@ -34,7 +32,7 @@ def _potential(rotated: bool):
     return factory
 
 
-def _orca(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
+def _orca(world: WorldSpec, params: str | None = None) -> Controller:
     if importlib.util.find_spec("pyrvo") is None:  # an optional extra
         raise ValueError("the orca controller needs pyrvo: pip install -e '.[orca]'")
     from fepf_pymunk.controllers.orca import OrcaPilot
@@ -44,7 +42,7 @@ def _orca(world: WorldSpec, params: str | None = None, rng=None) -> Controller:
 
 
 CONTROLLERS: dict[str, Factory] = {
-    "direct": lambda world, params=None, rng=None: Direct(),
+    "direct": lambda world, params=None: Direct(),
     "apf": _potential(rotated=False),
     "epf": _potential(rotated=True),
     "fepf": _fepf(),
@@ -57,14 +55,14 @@ CONTROLLERS: dict[str, Factory] = {
 }
 
 
-def make_controller(name: str, world: WorldSpec, params: str | None = None,
-                    rng: np.random.Generator | None = None) -> Controller:
-    """Build a controller by name; ``rng`` is the only source of randomness it may use."""
+def make_controller(name: str, world: WorldSpec, params: str | None = None) -> Controller:
+    """Build a controller by name. Controllers are deterministic functions of the
+    observation: randomness (a seed's Generator) belongs to the world and the loop."""
     try:
         factory = CONTROLLERS[name]
     except KeyError:
         raise ValueError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)})") from None
-    return factory(world, params=params, rng=rng)
+    return factory(world, params=params)
 
 
 __all__ = ["CONTROLLERS", "Controller", "Observation", "make_controller", "steer_force"]

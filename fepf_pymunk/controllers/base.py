@@ -6,7 +6,10 @@ units are newtons on bodies of ``mass`` kilograms (``UAV_MASS_KG`` by default).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.step import ForceController, Observation, VelocityController
@@ -15,6 +18,7 @@ __all__ = ["Controller", "Observation", "steer_force", "unit", "RESPONSE_TIME_S"
 
 RESPONSE_TIME_S = 0.2   # [s] time constant of the velocity-tracking autopilot
 MAX_ACCEL = 20.0        # [m/s^2] thrust limit of the autopilot (about 2 g)
+BELOW = 1.0 - 1e-9      # squared-norm acceptances keep this margin; near the limit the exact test decides
 
 
 Controller = ForceController | VelocityController   # what a name on the command line builds
@@ -22,11 +26,31 @@ Controller = ForceController | VelocityController   # what a name on the command
 
 def steer_force(v_desired: np.ndarray, obs: Observation,
                 response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL) -> np.ndarray:
-    """Force that drives each velocity toward ``v_desired`` (a first-order autopilot)."""
-    accel = (v_desired - obs.velocities) / response_time
-    norm = norm2(accel)
-    accel = accel * np.minimum(1.0, max_accel / np.maximum(norm, 1e-12))[:, None]
-    return obs.masses[:, None] * accel
+    """Force that drives each velocity toward ``v_desired`` (``autopilot_at`` for each UAV)."""
+    v_desired = np.ascontiguousarray(v_desired, dtype=float)
+    out = np.empty(v_desired.shape)
+    _autopilot_many(v_desired, np.ascontiguousarray(obs.velocities, dtype=float),
+                    np.ascontiguousarray(obs.masses, dtype=float), float(response_time), float(max_accel), out)
+    return out
+
+
+@njit(cache=True, _nrt=False)
+def autopilot_at(vdx, vdy, vx, vy, mass, response_time, max_accel):
+    """The first-order autopilot of one UAV: the force m a with a = (v_desired - v) / T,
+    its norm limited to ``max_accel`` (NaN in, NaN out, as numpy would)."""
+    ax, ay = (vdx - vx) / response_time, (vdy - vy) / response_time
+    k = 1.0  # a demand surely below the limit (most steps) needs no hypot
+    if not ax * ax + ay * ay <= max_accel * max_accel * BELOW:  # NaN and inf take the exact path
+        an = math.hypot(ax, ay)
+        k = min(1.0, max_accel / max(an, 1e-12)) if an == an else an
+    return mass * (ax * k), mass * (ay * k)
+
+
+@njit(cache=True)
+def _autopilot_many(v_desired, velocities, masses, response_time, max_accel, out):
+    for i in range(v_desired.shape[0]):
+        out[i, 0], out[i, 1] = autopilot_at(v_desired[i, 0], v_desired[i, 1], velocities[i, 0], velocities[i, 1],
+                                            masses[i], response_time, max_accel)
 
 
 def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

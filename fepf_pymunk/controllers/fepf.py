@@ -56,21 +56,25 @@ class Fepf:
         return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking)
 
     def __call__(self, obs: Observation) -> np.ndarray:
-        """The compiled step (controllers/kernel.py) when built for these obstacles, else the
-        numpy reference below; the two do the same arithmetic in the same order (tested)."""
+        """The compiled step (controllers/kernel.py) over the obstacles the controller was
+        built for; ``reference`` is the same step composed in numpy (tested equal)."""
         k = self.kernel
-        if k is not None and obs.obstacles is k.obstacles:
-            # the result array is allocated here, not in numba: boxing an array a compiled
-            # function returns cost more than this, measured in the 14-UAV flight loop
-            n = len(obs.positions)
-            out = np.empty((n, 2))
-            fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
-                        obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
-            return out
-        return self.reference(obs)
+        if k is None:
+            raise ValueError("this Fepf has no compiled step: make it with Fepf.build(world, params)")
+        if obs.obstacles is not k.obstacles:
+            raise ValueError("the observation's obstacles are not the world this Fepf was built for "
+                             "(Fepf.build it for that world, or call Fepf.reference)")
+        # the result array is allocated here, not in numba: boxing an array a compiled
+        # function returns cost more than this, measured in the 14-UAV flight loop
+        n = len(obs.positions)
+        out = np.empty((n, 2))
+        fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
+                    obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
+        return out
 
     def reference(self, obs: Observation) -> np.ndarray:
-        """The step in numpy: the readable definition the compiled one is tested against."""
+        """The step composed in numpy (interactions as flat arrays, sorted, summed with
+        bincount) from the same formulas: what the compiled composition is tested against."""
         goal, vel = fis_inputs_attractive(obs)
         m_a = self.fis1(goal, vel)
         inter = self.interactions(obs)

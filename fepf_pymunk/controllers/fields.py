@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Observation, steer_force, unit
@@ -61,9 +62,25 @@ def signed_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def rotate(v: np.ndarray, sign: np.ndarray, alpha: float = ALPHA) -> np.ndarray:
-    """R_u v for sign +1 and R_u^T v for sign -1, row-wise."""
-    c, s = math.cos(alpha), math.sin(alpha) * sign
-    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
+    """R_u v for sign +1 and R_u^T v for sign -1, row-wise (``rotate_at`` for each)."""
+    v = np.ascontiguousarray(v, dtype=float)
+    out = np.empty(v.shape)
+    _rotate_many(v, np.ascontiguousarray(np.broadcast_to(sign, v.shape[:1]), dtype=float), math.cos(alpha),
+                 math.sin(alpha), out)
+    return out
+
+
+@njit(cache=True, _nrt=False)
+def rotate_at(x, y, cos_a, sin_a, sign):
+    """Algorithm 1's rotation of (x, y) by +alpha (sign +1, R_u) or -alpha (sign -1, R_u^T)."""
+    s = sin_a * sign
+    return cos_a * x - s * y, s * x + cos_a * y
+
+
+@njit(cache=True)
+def _rotate_many(v, sign, cos_a, sin_a, out):
+    for m in range(v.shape[0]):
+        out[m, 0], out[m, 1] = rotate_at(v[m, 0], v[m, 1], cos_a, sin_a, sign[m])
 
 
 def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
@@ -200,16 +217,47 @@ def goal_fade(obs: Observation, inter: Interactions, threshold: float) -> np.nda
         surf, _ = obs.obstacles.surface_pairs(goals, inter.other[rows], hull=True)
         d_goal = surf - obs.radii[i]
         rho = norm2(goals - obs.positions[i])
-        c = (inter.clearance[rows] + d_goal - rho) * 0.5
-        fade[rows] = np.minimum(np.maximum(1.0 - c / threshold, 0.0), 1.0)
+        fade[rows] = _goal_fade_many(np.ascontiguousarray(inter.clearance[rows]), d_goal, rho, float(threshold))
     return fade
+
+
+@njit(cache=True, _nrt=False)
+def goal_fade_at(clearance, d_goal, rho, threshold):
+    """The goal fade of one static interaction (``goal_fade``): clip(1 - c / tau, 0, 1) with
+    c = (d + d_g - rho) / 2, d >= 0 the clearance now."""
+    c = (clearance + d_goal - rho) * 0.5
+    return min(max(1.0 - c / threshold, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _goal_fade_many(clearance, d_goal, rho, threshold):
+    out = np.empty(clearance.shape[0])
+    for m in range(clearance.shape[0]):
+        out[m] = goal_fade_at(clearance[m], d_goal[m], rho[m], threshold)
+    return out
 
 
 def field_to_force(obs: Observation, field: np.ndarray) -> np.ndarray:
     """A field of magnitude 1 commands full speed along it; stronger fields saturate."""
-    direction, magnitude = unit(field)
-    v_desired = direction * (obs.speeds * np.minimum(magnitude, 1.0))[:, None]
+    field = np.ascontiguousarray(field, dtype=float)
+    v_desired = np.empty(field.shape)
+    _desired_many(field, np.ascontiguousarray(obs.speeds, dtype=float), v_desired)
     return steer_force(v_desired, obs)
+
+
+@njit(cache=True, _nrt=False)
+def desired_velocity_at(fx, fy, speed):
+    """The velocity a field commands: along it, at ``speed`` times its magnitude up to 1."""
+    fn = math.hypot(fx, fy)
+    fd = fn if fn > 0 else 1.0
+    scale = speed * min(fn, 1.0)
+    return fx / fd * scale, fy / fd * scale
+
+
+@njit(cache=True)
+def _desired_many(field, speeds, out):
+    for i in range(field.shape[0]):
+        out[i, 0], out[i, 1] = desired_velocity_at(field[i, 0], field[i, 1], speeds[i])
 
 
 def total_field(obs: Observation, attractive: np.ndarray, inter: Interactions, repulsive: np.ndarray,

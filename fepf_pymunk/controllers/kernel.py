@@ -30,16 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S
-from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS
-from fepf_pymunk.fuzzy import MamdaniFIS, Partition
+from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S, autopilot_at
+from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS, desired_velocity_at, goal_fade_at, rotate_at
+from fepf_pymunk.ellipse import nearest_at
+from fepf_pymunk.fuzzy import PACKED_WIDTH, MamdaniFIS, infer_at
+from fepf_pymunk.geometry import PREFILTER, disc_surface_at, hull_surface_at
 from fepf_pymunk.obstacles import ObstacleSet
 
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
 GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
-PREFILTER = 1.0 + 1e-9     # squared-distance rejections keep this margin; the exact test decides
-TINY_SQ = 1e-300            # [m^2] absolute slack of that margin, for squares too small to carry a relative one
-BELOW = 1.0 - 1e-9         # squared-norm acceptances keep this margin; near the limit the exact test decides
 DENSE_UAVS = 24            # up to this many flying UAVs every pair is checked, without the grid
 
 # rows of the constants vector handed to the kernel
@@ -51,32 +50,28 @@ N_CONSTS = 17
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
-def pack_partition(p: Partition) -> np.ndarray:
-    """lo, hi, a, b, rise1, rise2, low_top, rise0: what ``Partition.memberships`` uses."""
-    rise1, rise2, rise0 = p._slopes
-    return np.array([p.lo, p.hi, p.a, p.b, rise1, rise2, p.low_top, rise0])
-
-
-def pack_output(p: Partition) -> np.ndarray:
-    """x0[3], x3[3], rise[3], fall[3], width[3], span[2], middle[2], fallback: what ``centroid`` uses."""
-    x0, x3, rise, fall, width, span, middle = p._clip
-    return np.concatenate([x0, x3, rise, fall, width, span, middle, [0.5 * (p.lo + p.hi)]])
-
-
-PARAM_COLS = 20  # width of the parameter table
+# rows of the parameter table (pack_fuzzy): FIS-1's two input partitions, FIS-2's, the two
+# output partitions, the two rule tables (fuzzy.Partition.packed / packed_output,
+# MamdaniFIS.packed_rules), then the constants (C_*)
+R_INPUTS, R_OUTPUTS, R_RULES = 0, 4, 6
+PARAM_COLS = PACKED_WIDTH  # width of the parameter table
+# columns of a blocking pair's row (KernelData.build): its obstacles, gap, ellipse
+E_FIRST, E_SECOND, E_GAP, E_CX, E_CY, E_SEMI_MAJOR, E_SEMI_MINOR, E_COS, E_SIN = range(9)
+ELLIPSE_COLS = 9
+D_X, D_Y, D_R = range(3)          # columns of a disc's row: centre [m], radius [m]
+X_IS_CIRCLE, X_ROW = range(2)     # an obstacle's two index entries: circle (1) or hull (0), its row there
+SYSTEM_1, SYSTEM_2 = 0, 1         # FIS-1 (attraction), FIS-2 (repulsion)
 
 
 def pack_fuzzy(fis1: MamdaniFIS, fis2: MamdaniFIS) -> np.ndarray:
-    """Both fuzzy systems as one (8, 20) table: rows 0-3 the input partitions (GOALDIST,
-    VELDIFF, OBSDIST, ANGDIFF), rows 4-5 the output partitions, rows 6-7 the rule tables
-    (output term of rule 3 i + j, as a float)."""
+    """Both fuzzy systems as one (8, 20) table (rows R_*)."""
     table = np.zeros((8, PARAM_COLS))
     for row, p in enumerate((*fis1.inputs, *fis2.inputs)):
-        table[row, :8] = pack_partition(p)
-    table[4] = pack_output(fis1.output)
-    table[5] = pack_output(fis2.output)
-    table[6, :9] = fis1.rules.ravel()
-    table[7, :9] = fis2.rules.ravel()
+        table[R_INPUTS + row] = p.packed
+    table[R_OUTPUTS + SYSTEM_1] = fis1.output.packed_output
+    table[R_OUTPUTS + SYSTEM_2] = fis2.output.packed_output
+    table[R_RULES + SYSTEM_1, :9] = fis1.packed_rules
+    table[R_RULES + SYSTEM_2, :9] = fis2.packed_rules
     return table
 
 
@@ -170,18 +165,20 @@ class KernelData:
               blocking, max_radius: float, capacity: int = 0, alpha: float = ALPHA,
               response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
               still: float = STILL_MPS, goal_fade: bool = False) -> "KernelData":
-        circle_row, poly_row = obstacles._rows
-        # obstacle k: (is circle, row among circles or polygons)
-        kind = np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)], axis=1).astype(np.int64)
+        circle_row, poly_row = obstacles.rows
+        kind = np.zeros((len(obstacles), 2), dtype=np.int64)  # obstacle k: X_IS_CIRCLE, X_ROW
+        kind[:, X_IS_CIRCLE] = circle_row >= 0
+        kind[:, X_ROW] = np.where(circle_row >= 0, circle_row, poly_row)
         circles = np.concatenate([obstacles.circle_center.reshape(-1, 2),
                                   obstacles.circle_radius.reshape(-1, 1)], axis=1)
         bound = np.concatenate([obstacles.bound_center.reshape(-1, 2), obstacles.bound_radius.reshape(-1, 1)], axis=1)
         hull_a, hull_b = (np.ascontiguousarray(h, dtype=float).reshape(len(obstacles.hulls), -1, 2)
                           if len(obstacles.hulls) else np.zeros((0, 1, 2)) for h in (obstacles.hulls.a, obstacles.hulls.b))
-        # blocking pair b: first, second, gap, centre x, y, semi-axes a, b, cos, sin of its angle
-        ell = np.array([[p.first, p.second, p.gap, *p.ellipse.center, p.ellipse.semi_major, p.ellipse.semi_minor,
-                         np.cos(p.ellipse.angle), np.sin(p.ellipse.angle)] for p in blocking],
-                       dtype=float).reshape(-1, 9)
+        ell = np.zeros((len(blocking), ELLIPSE_COLS))  # blocking pair b: columns E_*
+        for b, p in enumerate(blocking):
+            ell[b, [E_FIRST, E_SECOND, E_GAP, E_CX, E_CY, E_SEMI_MAJOR, E_SEMI_MINOR, E_COS, E_SIN]] = (
+                p.first, p.second, p.gap, *p.ellipse.center, p.ellipse.semi_major, p.ellipse.semi_minor,
+                np.cos(p.ellipse.angle), np.sin(p.ellipse.angle))
         start, items, (gx, gy, cell, nx, ny) = obstacle_grid(obstacles, reach, max_radius)
         consts = np.zeros(PARAM_COLS)
         consts[[C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL]] = (
@@ -197,71 +194,22 @@ class KernelData:
 
 
 
-# ---------------------------------------------------------------- the compiled part
-# builtin min / max differ from numpy's in two ways: of equal arguments only in the sign of
-# zero, which no path here turns into a different value; and with NaN (numpy propagates it,
-# builtins return whichever argument wins the comparison), handled where a force needs it
+# ---------------------------------------------------------------- the compiled step
+# Built from named functions, each the one definition every path uses: fuzzy.infer_at
+# (memberships, cut levels, centroid), ellipse.nearest_at, geometry.disc_surface_at and
+# hull_surface_at, fields.rotate_at, goal_fade_at and desired_velocity_at,
+# base.autopilot_at. What is only here is the composition: neighbour search, the
+# canonical order of the sums, and the packed tables. builtin min / max differ from
+# numpy's in two ways: of equal arguments only in the sign of zero, which no path here
+# turns into a different value; and with NaN (numpy propagates it, builtins return
+# whichever argument wins the comparison), handled where a force needs it.
 
 
 @njit(cache=True, _nrt=False)
-def _memberships(x, p, row):
-    """Partition.memberships for one value: the three memberships of partition ``p[row]``."""
-    lo, a, b = p[row, 0], p[row, 2], p[row, 3]
-    x = min(max(x, lo), p[row, 1])
-    up1 = (x - a) * p[row, 4]
-    up2 = (x - b) * p[row, 5]
-    low = 1.0 - up1
-    if p[row, 6] > lo:
-        low = min(low, (x - lo) * p[row, 7])
-    return (min(max(low, 0.0), 1.0), min(max(min(up1, 1.0 - up2), 0.0), 1.0), min(max(up2, 0.0), 1.0))
-
-
-@njit(cache=True, _nrt=False)
-def _infer(x1, x2, params, system):
-    """MamdaniFIS.__call__ for one input pair of system 0 (FIS-1) or 1 (FIS-2): fire (min),
-    cut levels (max), exact centroid."""
-    a0, a1, a2 = _memberships(x1, params, 2 * system)
-    b0, b1, b2 = _memberships(x2, params, 2 * system + 1)
-    # cut levels: the strongest rule of each output term (np.max of strength x one-hot; the
-    # strengths are >= 0, so a term no rule fires stays at 0)
-    l0 = l1 = l2 = 0.0
-    for r in range(9):
-        a = a0 if r < 3 else (a1 if r < 6 else a2)
-        b = b0 if r % 3 == 0 else (b1 if r % 3 == 1 else b2)
-        strength = min(a, b)
-        term = params[6 + system, r]
-        if term == 0.0:
-            l0 = max(l0, strength)
-        elif term == 1.0:
-            l1 = max(l1, strength)
-        else:
-            l2 = max(l2, strength)
-    o = 4 + system  # the output partition's row
-    area = 0.0
-    moment = 0.0
-    for k in range(3):
-        x0, x3 = params[o, k], params[o, 3 + k]
-        rise, fall, width = params[o, 6 + k], params[o, 9 + k], params[o, 12 + k]
-        level = l0 if k == 0 else (l1 if k == 1 else l2)
-        xa = x0 + level * rise
-        xb = x3 - level * fall
-        t_area = 0.5 * level * (width + (xb - xa))
-        t_moment = level * ((xa - x0) * (x0 + 2 * xa) * (1 / 6) + (xb - xa) * (xa + xb) * 0.5
-                            + (x3 - xb) * (2 * xb + x3) * (1 / 6))
-        if k == 0:
-            area, moment = t_area, t_moment
-        else:
-            area += t_area
-            moment += t_moment
-    h0 = min(min(l0, l1), 0.5)
-    h1 = min(min(l1, l2), 0.5)
-    ov0 = h0 * params[o, 15] * (1.0 - h0)
-    ov1 = h1 * params[o, 16] * (1.0 - h1)
-    area = area - (ov0 + ov1)
-    moment = moment - (ov0 * params[o, 17] + ov1 * params[o, 18])
-    if area > 1e-300:
-        return moment / area
-    return params[o, 19]
+def _fis(x1, x2, params, system):
+    """FIS-1 (SYSTEM_1) or FIS-2 (SYSTEM_2) of the parameter table: fuzzy.infer_at."""
+    return infer_at(x1, x2, params[R_INPUTS + 2 * system], params[R_INPUTS + 2 * system + 1],
+                    params[R_RULES + system], params[R_OUTPUTS + system])
 
 
 @njit(cache=True)
@@ -270,155 +218,18 @@ def infer_many(x1, x2, params, system):
     step calls it (for the tests and the fuzzy benchmark)."""
     out = np.empty(x1.shape[0])
     for m in range(x1.shape[0]):
-        out[m] = _infer(x1[m], x2[m], params, system)
+        out[m] = _fis(x1[m], x2[m], params, system)
     return out
 
 
 @njit(cache=True, _nrt=False)
-def _ellipse_nearest(px0, py0, ell, row):
-    """Ellipse.nearest for one point and ellipse ``ell[row]``: signed distance and the nearest
-    point (world frame)."""
-    cx, cy, a, b, c, s = ell[row, 3], ell[row, 4], ell[row, 5], ell[row, 6], ell[row, 7], ell[row, 8]
-    dx, dy = px0 - cx, py0 - cy
-    q0 = c * dx + s * dy
-    q1 = -s * dx + c * dy
-    px, py = abs(q0), abs(q1)
-    tx = math.sqrt(0.5)
-    ty = math.sqrt(0.5)
-    for _ in range(4):
-        x, y = a * tx, b * ty
-        ex = (a * a - b * b) * (tx * tx * tx) / a
-        ey = (b * b - a * a) * (ty * ty * ty) / b
-        rx, ry = x - ex, y - ey
-        qx, qy = px - ex, py - ey
-        r = math.hypot(rx, ry)
-        qn = max(math.hypot(qx, qy), 1e-300)
-        tx = min(max((qx * r / qn + ex) / a, 0.0), 1.0)
-        ty = min(max((qy * r / qn + ey) / b, 0.0), 1.0)
-        t = max(math.hypot(tx, ty), 1e-300)
-        tx, ty = tx / t, ty / t
-    n0 = math.copysign(a * tx, q0)
-    n1 = math.copysign(b * ty, q1)
-    dist = math.hypot(q0 - n0, q1 - n1)
-    if math.hypot(q0 / a, q1 / b) < 1.0:
-        dist = -dist
-    return dist, c * n0 - s * n1 + cx, s * n0 + c * n1 + cy
-
-
-@njit(cache=True, _nrt=False)
-def _hull_surface(px, py, hulls, row):
-    """PolygonBatch.surface for one point and padded polygon ``row``: signed distance, nearest point."""
-    best = np.inf
-    best_sq = np.inf  # edges surely farther than the best so far skip the hypot
-    nx = ny = 0.0
-    crossings = 0
-    for e in range(hulls.shape[2]):
-        ax, ay, bx, by = hulls[0, row, e, 0], hulls[0, row, e, 1], hulls[1, row, e, 0], hulls[1, row, e, 1]
-        abx, aby = bx - ax, by - ay
-        apx, apy = px - ax, py - ay
-        denom = abx * abx + aby * aby
-        t = (apx * abx + apy * aby) / (denom if denom > 0 else 1.0)
-        t = min(max(t, 0.0), 1.0)
-        qx, qy = ax + t * abx, ay + t * aby
-        ex, ey = px - qx, py - qy
-        if ex * ex + ey * ey <= best_sq:
-            d = math.hypot(ex, ey)
-            if d < best:  # np.argmin: the first smallest
-                best, nx, ny = d, qx, qy
-                best_sq = d * d * PREFILTER + TINY_SQ
-        if (ay > py) != (by > py):
-            if px < ax + (py - ay) * (bx - ax) / (by - ay):
-                crossings += 1
-    if crossings % 2 == 1:
-        best = -best
-    return best, nx, ny
-
-
-@njit(cache=True, _nrt=False)
-def _goal_fade(d, d_goal, goal_dist, threshold):
-    """fields.goal_fade for one static interaction: clip(1 - c / tau) with c, the bound of
-    the clearance along the straight line to the goal, (max(d, 0) + d_goal - rho) / 2."""
-    c = (max(d, 0.0) + d_goal - goal_dist) * 0.5
-    return min(max(1.0 - c / threshold, 0.0), 1.0)
-
-
-@njit(cache=True, _nrt=False)
-def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params, fade):
-    """One interaction row: direction to the obstacle point, Algorithm 1's sign, FIS-2's
-    magnitude times ``fade`` (1, or the goal fade); adds m_r R (away) to ``acc``."""
-    rx, ry = tx - xi, ty - yi
-    nrm = math.hypot(rx, ry)
-    nd = nrm if nrm > 0 else 1.0
-    wx, wy = rx / nd, ry / nd
-    if d < -ri:  # inside a hull (a concave notch): out through the nearest side
-        wx, wy = -wx, -wy
-    # dot products as np.einsum sums them, from +0: a zero heading (a UAV at rest on its goal)
-    # then gives atan2(+0, +0) = 0 as in the reference, not atan2(+0, -0) = pi
-    gamma_i = math.atan2(hx * wy - hy * wx, (0.0 + hx * wx) + hy * wy)
-    decider = gamma_i  # the faster decides; static obstacles have speed 0
-    if is_uav and not si >= sj:
-        decider = math.atan2(hjx * -wy - hjy * -wx, (0.0 + hjx * -wx) + hjy * -wy)
-    sign = 1.0 if decider >= 0 else -1.0
-    m_r = max(_infer(max(d, 0.0), abs(gamma_i), params, 1), 0.0) * fade
-    ax, ay = -wx, -wy
-    s = sin_a * sign  # Algorithm 1's rotation of the away direction
-    ax, ay = cos_a * ax - s * ay, s * ax + cos_a * ay
-    acc[0] += m_r * ax
-    acc[1] += m_r * ay
-
-
-@njit(cache=True, _nrt=False)
-def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
-    """One FEPF step: the forces (N, 2) [N] into ``out``; see the module docstring.
-
-    Compiled without numba's reference counting and allocates nothing: with it, every
-    array handed to a helper in the inner loops cost two atomic operations (a quarter of a
-    14-UAV step replayed hot), and each array argument a heap-allocated wrapper. Scratch
-    comes from the end of ``tables`` (``KernelData.larger_tables``). Nothing is bounds-checked
-    inside, so the shapes are checked here."""
-    n = pos.shape[0]
-    if not (out.shape[0] == n and out.shape[1] == 2 and pos.shape[1] == 2 and vel.shape[0] == n
-            and vel.shape[1] == 2 and goals.shape[0] == n and goals.shape[1] == 2 and radii.shape[0] == n
-            and speeds.shape[0] == n and masses.shape[0] == n and active.shape[0] == n):
-        raise ValueError("fepf_forces: every UAV array needs one row per UAV and out the shape (N, 2)")
-    start = tables[H_PARAMS:H_SCRATCH + 1]
-    n_hulls, n_edges, n_pairs = int(tables[H_N_HULLS]), int(tables[H_HULL_EDGES]), int(tables[H_N_PAIRS])
-    params = tables[int(start[0]):int(start[1])].reshape((CONST_ROW + 1, PARAM_COLS))
-    discs = tables[int(start[1]):int(start[2])].reshape(((int(start[2]) - int(start[1])) // 3, 3))
-    hulls = tables[int(start[2]):int(start[3])].reshape((2, n_hulls, n_edges, 2))
-    ell = tables[int(start[3]):int(start[4])].reshape((n_pairs, 9))
-    index = tables[int(start[4]):int(start[5])]
-    # scratch. floats: headings, goal directions, fields, speeds (4, n, 2); blocking (pairs, n, 3);
-    # neighbour clearances (n); the push sum (2). ints: cell of each UAV, UAVs by cell,
-    # neighbours (3, n); the cells' starts (at most 4 n + 17); blocking users (pairs, n)
-    n1 = max(n, 1)
-    n_float, n_int = scratch_counts(n, n_pairs)
-    if tables.shape[0] - int(start[5]) < n_float + n_int:
-        raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.larger_tables)")
-    fwork = tables[int(start[5]):int(start[5]) + n_float]
-    iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
-    consts = params[CONST_ROW]
-    n_obstacles = discs.shape[0] - int(consts[C_BOUND_ROW])
-    bound = discs[int(consts[C_BOUND_ROW]):]
-    grid_start = index[int(consts[C_GRID_START]):int(consts[C_GRID_ITEMS])]
-    grid_items = index[int(consts[C_GRID_ITEMS]):]
-    reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
-    cos_a, sin_a = consts[C_COS], consts[C_SIN]
-    response, max_accel, still = consts[C_RESPONSE], consts[C_MAX_ACCEL], consts[C_STILL]
-    goal_fade = consts[C_GOAL_FADE] == 1.0
-
-    # headings and speeds (fields.headings), attractive magnitudes (FIS-1)
-    work = fwork[:8 * n].reshape((4, n, 2))
-    heading, goal_dir, field = work[0], work[1], work[2]
-    speed = work[3, :, 0]
-    e_work = fwork[8 * n:8 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))  # clearance, nearest x, y
-    near_d = fwork[8 * n + 3 * n_pairs * n:8 * n + 3 * n_pairs * n + n1]
-    acc = fwork[8 * n + 3 * n_pairs * n + n1:]
-    user = iwork[3 * n1 + 4 * n + 17:].reshape((n_pairs, n))
-    user[:] = 0
+def _attraction(pos, vel, radii, goals, active, params, still, heading, goal_dir, field, speed):
+    """Every UAV's speed, goal direction, heading (its velocity's, or the goal's when
+    still: fields.headings) and attractive field m_a (goal direction), m_a = FIS-1(GOALDIST,
+    VELDIFF) (Eq. 6). Returns the number of active UAVs and their largest radius."""
     r_max = 0.0
     n_act = 0
-    for i in range(n):
+    for i in range(pos.shape[0]):
         sp = math.hypot(vel[i, 0], vel[i, 1])
         speed[i] = sp
         gx, gy = goals[i, 0] - pos[i, 0], goals[i, 1] - pos[i, 1]
@@ -431,36 +242,45 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             heading[i, 0], heading[i, 1] = goal_dir[i, 0], goal_dir[i, 1]
         m_a = 0.0
         if active[i]:
-            m_a = _infer(max(gn - radii[i], 0.0), sp, params, 0)
+            m_a = _fis(max(gn - radii[i], 0.0), sp, params, SYSTEM_1)
             n_act += 1
             r_max = max(r_max, radii[i])
         field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
+    return n_act, r_max
 
-    # symmetric blocking: which active UAVs see each pair as one ellipse (fields.blocking_users)
-    for b in range(n_pairs):
-        for i in range(n):
-            if not active[i] or not ell[b, 2] < 2 * (radii[i] + threshold):
+
+@njit(cache=True, _nrt=False)
+def _blocking_users(pos, radii, active, ell, reach, threshold, user, nearest):
+    """Symmetric blocking (fields.blocking_users): ``user[b, i]`` = 1 when active UAV i
+    cannot pass pair b's gap safely, is outside its ellipse and has it within reach;
+    ``nearest[b, i]`` then holds its clearance to the ellipse and the nearest point."""
+    user[:] = 0
+    for b in range(ell.shape[0]):
+        for i in range(pos.shape[0]):
+            if not active[i] or not ell[b, E_GAP] < 2 * (radii[i] + threshold):
                 continue
-            off = math.hypot(pos[i, 0] - ell[b, 3], pos[i, 1] - ell[b, 4])
-            if not off - ell[b, 5] - radii[i] < reach:
+            off = math.hypot(pos[i, 0] - ell[b, E_CX], pos[i, 1] - ell[b, E_CY])
+            if not off - ell[b, E_SEMI_MAJOR] - radii[i] < reach:
                 continue
-            dist, qx, qy = _ellipse_nearest(pos[i, 0], pos[i, 1], ell, b)
+            dist, qx, qy = nearest_at(pos[i, 0], pos[i, 1], ell[b, E_CX], ell[b, E_CY], ell[b, E_SEMI_MAJOR],
+                                      ell[b, E_SEMI_MINOR], ell[b, E_COS], ell[b, E_SIN])
             if dist > radii[i] and dist - radii[i] < reach:
                 user[b, i] = 1
-                e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2] = dist - radii[i], qx, qy
+                nearest[b, i, 0], nearest[b, i, 1], nearest[b, i, 2] = dist - radii[i], qx, qy
 
-    # UAVs into a uniform grid of cells at least the UAV-UAV reach wide (counting sort, in
-    # index order, so each cell lists its UAVs ascending); a few UAVs skip it and check all
-    window = reach + 2 * r_max
-    window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
-    dense = n_act <= DENSE_UAVS
+
+@njit(cache=True, _nrt=False)
+def _uav_grid_shape(pos, active, n_act, window):
+    """The uniform grid the active UAVs are binned into: origin, cell [m], columns, rows.
+    Cells are at least the UAV-UAV reach wide, doubled until there are at most
+    4 n + 16; up to DENSE_UAVS UAVs (or absurd positions) share one cell: every pair."""
     xmin = ymin = 0.0
-    ucell = np.inf  # one cell holding everyone, unless the grid below is built
+    ucell = np.inf
     unx, uny = 1, 1
-    if not dense:
+    if n_act > DENSE_UAVS:
         xmin = ymin = np.inf
         xmax = ymax = -np.inf
-        for i in range(n):
+        for i in range(pos.shape[0]):
             if active[i]:
                 xmin, xmax = min(xmin, pos[i, 0]), max(xmax, pos[i, 0])
                 ymin, ymax = min(ymin, pos[i, 1]), max(ymax, pos[i, 1])
@@ -469,10 +289,17 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             while (math.floor((xmax - xmin) / ucell) + 1) * (math.floor((ymax - ymin) / ucell) + 1) > 4 * n_act + 16:
                 ucell *= 2
             unx, uny = int((xmax - xmin) / ucell) + 1, int((ymax - ymin) / ucell) + 1
-    cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
-    ustart = iwork[3 * n1:3 * n1 + unx * uny + 1]
+        else:
+            xmin = ymin = 0.0
+    return xmin, ymin, ucell, unx, uny
+
+
+@njit(cache=True, _nrt=False)
+def _bin_uavs(pos, active, xmin, ymin, ucell, unx, uny, cell_of, uitems, ustart):
+    """Counting sort of the active UAVs into the grid, in index order, so each cell lists
+    its UAVs ascending: cell c holds uitems[ustart[c]:ustart[c + 1]]."""
     ustart[:] = 0
-    for i in range(n):
+    for i in range(pos.shape[0]):
         if active[i]:
             cx_, cy_ = (pos[i, 0] - xmin) / ucell, (pos[i, 1] - ymin) / ucell
             if not (0.0 <= cx_ < 1e18 and 0.0 <= cy_ < 1e18):  # NaN or absurd: int() would be undefined
@@ -481,110 +308,190 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             ustart[cell_of[i] + 1] += 1
     for c in range(unx * uny):
         ustart[c + 1] += ustart[c]
-    for i in range(n):  # ustart[c] runs up to the next cell's start, then is restored
+    for i in range(pos.shape[0]):  # ustart[c] runs up to the next cell's start, then is restored
         if active[i]:
             uitems[ustart[cell_of[i]]] = i
             ustart[cell_of[i]] += 1
     for c in range(unx * uny - 1, 0, -1):
         ustart[c] = ustart[c - 1]
     ustart[0] = 0
-    gx0, gy0, cell = consts[C_GRID_X0], consts[C_GRID_Y0], consts[C_GRID_CELL]
-    gnx, gny = int(consts[C_GRID_NX]), int(consts[C_GRID_NY])
-    grid_radius = consts[C_GRID_RADIUS]
 
+
+@njit(cache=True, _nrt=False)
+def _uav_neighbours(i, pos, radii, reach, window, cell_of, uitems, ustart, unx, uny, near_j, near_d):
+    """The other UAVs within ``reach`` (surface to surface) of UAV i, from the 3 x 3 cells
+    around it, sorted by index into near_j / near_d (their clearances); returns how many."""
+    xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
+    cnt = 0
+    cx, cy = cell_of[i] % unx, cell_of[i] // unx
+    for ny_ in range(max(cy - 1, 0), min(cy + 2, uny)):
+        for nx_ in range(max(cx - 1, 0), min(cx + 2, unx)):
+            c = ny_ * unx + nx_
+            for u in range(ustart[c], ustart[c + 1]):
+                j = uitems[u]
+                dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
+                if j == i or abs(dx) > window or abs(dy) > window:
+                    continue
+                lim = reach + ri + radii[j]
+                if dx * dx + dy * dy > lim * lim * PREFILTER:  # surely out of reach: no hypot
+                    continue
+                d = math.hypot(dx, dy) - ri - radii[j]
+                if d < reach:
+                    w = cnt  # insertion sort by index: a handful of neighbours
+                    while w > 0 and near_j[w - 1] > j:
+                        near_j[w], near_d[w] = near_j[w - 1], near_d[w - 1]
+                        w -= 1
+                    near_j[w], near_d[w] = j, d
+                    cnt += 1
+    return cnt
+
+
+@njit(cache=True, _nrt=False)
+def _obstacle_surface(px, py, discs, hulls, index, k):
+    """Signed distance from (px, py) to static obstacle k's steering shape and the nearest point."""
+    row = int(index[2 * k + X_ROW])  # among the circles or among the polygons
+    if index[2 * k + X_IS_CIRCLE] == 1.0:
+        return disc_surface_at(px, py, discs[row, D_X], discs[row, D_Y], discs[row, D_R])
+    return hull_surface_at(px, py, hulls[0], hulls[1], row)
+
+
+@njit(cache=True, _nrt=False)
+def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params, fade):
+    """One interaction: direction to the obstacle point, Algorithm 1's sign (the faster of
+    the two decides), FIS-2's magnitude times ``fade`` (1, or the goal fade); adds m_r R
+    (away) to ``acc`` (Eq. 7)."""
+    rx, ry = tx - xi, ty - yi
+    nrm = math.hypot(rx, ry)
+    nd = nrm if nrm > 0 else 1.0
+    wx, wy = rx / nd, ry / nd
+    if d < -ri:  # inside a hull (a concave notch): out through the nearest side
+        wx, wy = -wx, -wy
+    # dot products as np.einsum sums them, from +0: a zero heading (a UAV at rest on its goal)
+    # then gives atan2(+0, +0) = 0 as in the reference, not atan2(+0, -0) = pi
+    gamma_i = math.atan2(hx * wy - hy * wx, (0.0 + hx * wx) + hy * wy)
+    decider = gamma_i  # static obstacles have speed 0
+    if is_uav and not si >= sj:
+        decider = math.atan2(hjx * -wy - hjy * -wx, (0.0 + hjx * -wx) + hjy * -wy)
+    sign = 1.0 if decider >= 0 else -1.0
+    m_r = max(_fis(max(d, 0.0), abs(gamma_i), params, SYSTEM_2), 0.0) * fade
+    ax, ay = rotate_at(-wx, -wy, cos_a, sin_a, sign)
+    acc[0] += m_r * ax
+    acc[1] += m_r * ay
+
+
+@njit(cache=True, _nrt=False)
+def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params):
+    """The pushes of the static obstacles in reach of UAV i, by index (the obstacle grid
+    pre-selects, the exact clearance decides); the two of a blocking pair it sees as one
+    ellipse are left out (the ellipse pushes instead)."""
+    xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
+    reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
+    goal_fade = consts[C_GOAL_FADE] == 1.0
+    goal_dist = math.hypot(goals[i, 0] - xi, goals[i, 1] - yi) if goal_fade else 0.0
+    n_obstacles = discs.shape[0] - int(consts[C_BOUND_ROW])
+    bound = discs[int(consts[C_BOUND_ROW]):]
+    grid_start = index[int(consts[C_GRID_START]):int(consts[C_GRID_ITEMS])]
+    grid_items = index[int(consts[C_GRID_ITEMS]):]
+    cell = consts[C_GRID_CELL]
+    fx, fy = (xi - consts[C_GRID_X0]) / cell, (yi - consts[C_GRID_Y0]) / cell
+    lo_item, hi_item = 0, 0
+    if 0.0 <= fx < consts[C_GRID_NX] and 0.0 <= fy < consts[C_GRID_NY]:  # outside the grid none is in reach
+        c = int(fy) * int(consts[C_GRID_NX]) + int(fx)
+        lo_item, hi_item = int(grid_start[c]), int(grid_start[c + 1])
+    everything = ri > consts[C_GRID_RADIUS]  # a UAV larger than the grid was built for checks every obstacle
+    if everything:
+        lo_item, hi_item = 0, n_obstacles
+    for u in range(lo_item, hi_item):
+        k = u if everything else int(grid_items[u])
+        dx, dy = xi - bound[k, D_X], yi - bound[k, D_Y]
+        lim = reach + bound[k, D_R] + ri
+        if dx * dx + dy * dy > lim * lim * PREFILTER or not math.hypot(dx, dy) - bound[k, D_R] - ri < reach:
+            continue
+        dropped = False  # one of a blocking pair this UAV sees as its merged ellipse
+        for b in range(ell.shape[0]):
+            if user[b, i] and (int(ell[b, E_FIRST]) == k or int(ell[b, E_SECOND]) == k):
+                dropped = True
+                break
+        if dropped:
+            continue
+        surf, tx, ty = _obstacle_surface(xi, yi, discs, hulls, index, k)
+        d = surf - ri
+        if d < reach:
+            fade = 1.0
+            if goal_fade:  # the clearance the UAV would have at its goal, as the reference measures it
+                g_surf, _, _ = _obstacle_surface(goals[i, 0], goals[i, 1], discs, hulls, index, k)
+                fade = goal_fade_at(max(d, 0.0), g_surf - ri, goal_dist, threshold)
+            _push(acc, d, tx, ty, xi, yi, ri, heading[i, 0], heading[i, 1], speed[i], False, 0.0, 0.0, 0.0,
+                  consts[C_COS], consts[C_SIN], params, fade)
+
+
+@njit(cache=True, _nrt=False)
+def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
+    """One FEPF step: the forces (N, 2) [N] into ``out``; see the module docstring.
+
+    Compiled without numba's reference counting and allocates nothing: scratch comes from
+    the end of ``tables`` (``KernelData.larger_tables``). Nothing is bounds-checked inside,
+    so the shapes are checked here."""
+    n = pos.shape[0]
+    if not (out.shape[0] == n and out.shape[1] == 2 and pos.shape[1] == 2 and vel.shape[0] == n
+            and vel.shape[1] == 2 and goals.shape[0] == n and goals.shape[1] == 2 and radii.shape[0] == n
+            and speeds.shape[0] == n and masses.shape[0] == n and active.shape[0] == n):
+        raise ValueError("fepf_forces: every UAV array needs one row per UAV and out the shape (N, 2)")
+    start = tables[H_PARAMS:H_SCRATCH + 1]
+    n_hulls, n_edges, n_pairs = int(tables[H_N_HULLS]), int(tables[H_HULL_EDGES]), int(tables[H_N_PAIRS])
+    params = tables[int(start[0]):int(start[1])].reshape((CONST_ROW + 1, PARAM_COLS))
+    discs = tables[int(start[1]):int(start[2])].reshape(((int(start[2]) - int(start[1])) // 3, 3))
+    hulls = tables[int(start[2]):int(start[3])].reshape((2, n_hulls, n_edges, 2))
+    ell = tables[int(start[3]):int(start[4])].reshape((n_pairs, ELLIPSE_COLS))
+    index = tables[int(start[4]):int(start[5])]
+    # scratch. floats: headings, goal directions, fields, speeds (4, n, 2); the blocking users'
+    # clearances and points (pairs, n, 3); neighbour clearances (n); the push sum (2). ints:
+    # cell of each UAV, UAVs by cell, neighbours (3, n); the cells' starts (at most 4 n + 17);
+    # blocking users (pairs, n)
+    n1 = max(n, 1)
+    n_float, n_int = scratch_counts(n, n_pairs)
+    if tables.shape[0] - int(start[5]) < n_float + n_int:
+        raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.larger_tables)")
+    fwork = tables[int(start[5]):int(start[5]) + n_float]
+    iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
+    work = fwork[:8 * n].reshape((4, n, 2))
+    heading, goal_dir, field, speed = work[0], work[1], work[2], work[3, :, 0]
+    e_work = fwork[8 * n:8 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))
+    near_d = fwork[8 * n + 3 * n_pairs * n:8 * n + 3 * n_pairs * n + n1]
+    acc = fwork[8 * n + 3 * n_pairs * n + n1:]
+    cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
+    user = iwork[3 * n1 + 4 * n + 17:].reshape((n_pairs, n))
+    consts = params[CONST_ROW]
+    reach = consts[C_REACH]
+
+    n_act, r_max = _attraction(pos, vel, radii, goals, active, params, consts[C_STILL], heading, goal_dir, field, speed)
+    _blocking_users(pos, radii, active, ell, reach, consts[C_THRESHOLD], user, e_work)
+    window = reach + 2 * r_max
+    window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
+    xmin, ymin, ucell, unx, uny = _uav_grid_shape(pos, active, n_act, window)
+    ustart = iwork[3 * n1:3 * n1 + unx * uny + 1]
+    _bin_uavs(pos, active, xmin, ymin, ucell, unx, uny, cell_of, uitems, ustart)
+    cos_a, sin_a = consts[C_COS], consts[C_SIN]
     for i in range(n):
         if not active[i]:
             continue
-        xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
-        hx, hy, si = heading[i, 0], heading[i, 1], speed[i]
-        goal_dist = math.hypot(goals[i, 0] - xi, goals[i, 1] - yi) if goal_fade else 0.0
+        xi, yi, ri, hx, hy, si = pos[i, 0], pos[i, 1], radii[i], heading[i, 0], heading[i, 1], speed[i]
         acc[0] = 0.0
         acc[1] = 0.0
-        # --- other UAVs in reach: from the 3 x 3 cells around, then in index order
-        cnt = 0
-        cx, cy = cell_of[i] % unx, cell_of[i] // unx
-        for ny_ in range(max(cy - 1, 0), min(cy + 2, uny)):
-            for nx_ in range(max(cx - 1, 0), min(cx + 2, unx)):
-                c = ny_ * unx + nx_
-                for u in range(ustart[c], ustart[c + 1]):
-                    j = uitems[u]
-                    dx, dy = pos[j, 0] - xi, pos[j, 1] - yi
-                    if j == i or abs(dx) > window or abs(dy) > window:
-                        continue
-                    lim = reach + ri + radii[j]
-                    if dx * dx + dy * dy > lim * lim * PREFILTER:  # surely out of reach: no hypot
-                        continue
-                    d = math.hypot(dx, dy) - ri - radii[j]
-                    if d < reach:
-                        w = cnt  # insertion sort by index: a handful of neighbours
-                        while w > 0 and near_j[w - 1] > j:
-                            near_j[w], near_d[w] = near_j[w - 1], near_d[w - 1]
-                            w -= 1
-                        near_j[w], near_d[w] = j, d
-                        cnt += 1
-        # pushes in the reference's canonical order: UAVs, static obstacles, merged ellipses
-        for u in range(cnt):
+        # pushes in the reference's canonical order: UAVs, static obstacles, merged ellipses, each by index
+        for u in range(_uav_neighbours(i, pos, radii, reach, window, cell_of, uitems, ustart, unx, uny,
+                                       near_j, near_d)):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
                   speed[j], cos_a, sin_a, params, 1.0)
-        fx, fy = (xi - gx0) / cell, (yi - gy0) / cell
-        lo_item, hi_item = 0, 0
-        if 0.0 <= fx < gnx and 0.0 <= fy < gny:  # outside the grid no obstacle is in reach
-            c = int(fy) * gnx + int(fx)
-            lo_item, hi_item = int(grid_start[c]), int(grid_start[c + 1])
-        everything = ri > grid_radius  # a UAV larger than the grid was built for checks every obstacle
-        if everything:
-            lo_item, hi_item = 0, n_obstacles
-        for u in range(lo_item, hi_item):
-            k = u if everything else int(grid_items[u])
-            dx, dy = xi - bound[k, 0], yi - bound[k, 1]
-            lim = reach + bound[k, 2] + ri
-            if dx * dx + dy * dy > lim * lim * PREFILTER or not math.hypot(dx, dy) - bound[k, 2] - ri < reach:
-                continue
-            dropped = False  # one of a blocking pair this UAV sees as its merged ellipse
-            for b in range(n_pairs):
-                if user[b, i] and (int(ell[b, 0]) == k or int(ell[b, 1]) == k):
-                    dropped = True
-                    break
-            if dropped:
-                continue
-            row = int(index[2 * k + 1])  # among the circles or among the polygons
-            if index[2 * k] == 1.0:
-                relx, rely = xi - discs[row, 0], yi - discs[row, 1]
-                nrm = math.hypot(relx, rely)
-                ux, uy = (relx / nrm, rely / nrm) if nrm > 0 else (1.0, 0.0)
-                surf = nrm - discs[row, 2]
-                tx, ty = discs[row, 0] + discs[row, 2] * ux, discs[row, 1] + discs[row, 2] * uy
-            else:
-                surf, tx, ty = _hull_surface(xi, yi, hulls, row)
-            d = surf - ri
-            if d < reach:
-                fade = 1.0
-                if goal_fade:  # the clearance the UAV would have at its goal, as the reference measures it
-                    if index[2 * k] == 1.0:
-                        g_surf = math.hypot(goals[i, 0] - discs[row, 0], goals[i, 1] - discs[row, 1]) - discs[row, 2]
-                    else:
-                        g_surf, _, _ = _hull_surface(goals[i, 0], goals[i, 1], hulls, row)
-                    fade = _goal_fade(d, g_surf - ri, goal_dist, threshold)
-                _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, False, 0.0, 0.0, 0.0,
-                      cos_a, sin_a, params, fade)
+        _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params)
         for b in range(n_pairs):
             if user[b, i]:
                 _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
                       0.0, 0.0, 0.0, cos_a, sin_a, params, 1.0)
         field[i, 0] += acc[0]
         field[i, 1] += acc[1]
-
-    # field -> desired velocity -> autopilot force (fields.field_to_force, base.steer_force)
-    for i in range(n):
-        fn = math.hypot(field[i, 0], field[i, 1])
-        fd = fn if fn > 0 else 1.0
-        scale = speeds[i] * min(fn, 1.0)
-        vx, vy = field[i, 0] / fd * scale, field[i, 1] / fd * scale
-        ax, ay = (vx - vel[i, 0]) / response, (vy - vel[i, 1]) / response
-        k = 1.0  # the thrust limit: a demand surely below it (most steps) needs no hypot
-        if not ax * ax + ay * ay <= max_accel * max_accel * BELOW:  # NaN and inf take the exact path
-            an = math.hypot(ax, ay)
-            # np.maximum / np.minimum propagate NaN, builtin max / min may not
-            k = min(1.0, max_accel / max(an, 1e-12)) if an == an else an
-        out[i, 0], out[i, 1] = masses[i] * (ax * k), masses[i] * (ay * k)
+    for i in range(n):  # field -> desired velocity -> autopilot force (fields.field_to_force)
+        vx, vy = desired_velocity_at(field[i, 0], field[i, 1], speeds[i])
+        out[i, 0], out[i, 1] = autopilot_at(vx, vy, vel[i, 0], vel[i, 1], masses[i], consts[C_RESPONSE],
+                                            consts[C_MAX_ACCEL])
