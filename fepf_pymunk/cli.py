@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -70,6 +71,80 @@ def _cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if bad else 0
 
 
+def add_disturbance_options(p: argparse.ArgumentParser) -> None:
+    """Overrides of a world's [wind] and [sensing] (docs/robustness.md), for quick sweeps."""
+    g = p.add_argument_group("disturbances (override the world's [wind] and [sensing]; drawn from --seed)")
+    g.add_argument("--wind", metavar="VX,VY", help="steady wind [m/s]")
+    g.add_argument("--turbulence", metavar="LEVEL", help="Dryden turbulence: light, moderate, severe, or "
+                                                         "SIGMA,LENGTH [m/s, m]")
+    g.add_argument("--gusts", metavar="RATE[,AMPLITUDE,LENGTH]",
+                   help=f"1-cosine gusts at random times: per second [1/s], of amplitude [m/s] and length [m] "
+                        f"(default {GUST_AMPLITUDE_MPS:g} m/s, {GUST_LENGTH_M:g} m)")
+    g.add_argument("--noise", metavar="POS,VEL", help="state-estimate noise: standard deviations [m, m/s]")
+    g.add_argument("--sensing-range", type=float, metavar="METRES", help="other UAVs beyond this are not seen")
+    g.add_argument("--delay", type=int, metavar="STEPS", help="observations are this many control steps old")
+
+
+GUST_AMPLITUDE_MPS = 8.0   # [m/s] --gusts' default amplitude
+GUST_LENGTH_M = 60.0       # [m] --gusts' default length
+
+
+def _floats(spec: str, n: tuple[int, ...], source: str, flag: str, what: str) -> list[float]:
+    items = comma_list(spec)
+    try:
+        values = [float(v) for v in items]
+    except ValueError:
+        values = []
+    if len(values) not in n or not all(math.isfinite(v) for v in values):
+        raise InputError(source, flag, f"expected {what}, got {spec!r}")
+    return values
+
+
+def with_disturbance(world, args, source: str):
+    """The world with the command line's disturbance overrides (each checked like the file's)."""
+    from dataclasses import replace
+
+    from fepf_pymunk import disturbance as d
+    wind, sensing = world.disturbance.wind, world.disturbance.sensing
+    if args.wind is not None:
+        vx, vy = _floats(args.wind, (2,), source, "--wind", "VX,VY in m/s")
+        if max(abs(vx), abs(vy)) > 100:
+            raise InputError(source, "--wind", f"components must be within +-100 m/s, got {args.wind}")
+        wind = replace(wind, velocity=(vx, vy))
+    if args.turbulence is not None:
+        if args.turbulence in d.W20_KNOTS:
+            turb = d.Turbulence.named(args.turbulence)
+        else:
+            sigma, length = _floats(args.turbulence, (2,), source, "--turbulence",
+                                    f"one of {', '.join(d.W20_KNOTS)} or SIGMA,LENGTH")
+            if not (0 <= sigma <= 100 and length > 0):
+                raise InputError(source, "--turbulence", f"needs 0 <= SIGMA <= 100 m/s and LENGTH > 0 m, got "
+                                                         f"{args.turbulence}")
+            turb = d.Turbulence(sigma, length)
+        wind = replace(wind, turbulence=turb)
+    if args.gusts is not None:
+        v = _floats(args.gusts, (1, 3), source, "--gusts", "RATE or RATE,AMPLITUDE,LENGTH")
+        rate, amp, length = (v + [GUST_AMPLITUDE_MPS, GUST_LENGTH_M])[:3]
+        if not (0 <= rate <= 10 and 0 <= amp <= 100 and length > 0):
+            raise InputError(source, "--gusts", f"needs 0 <= RATE <= 10 /s, 0 <= AMPLITUDE <= 100 m/s, LENGTH > 0 m, "
+                                                f"got {args.gusts}")
+        wind = replace(wind, random_gusts=d.RandomGusts(rate, amp, length))
+    if args.noise is not None:
+        pos, vel = _floats(args.noise, (2,), source, "--noise", "POS,VEL standard deviations in m and m/s")
+        if not (0 <= pos <= 1e3 and 0 <= vel <= 1e3):
+            raise InputError(source, "--noise", f"standard deviations must be 0 to 1000, got {args.noise}")
+        sensing = replace(sensing, position_noise=pos, velocity_noise=vel)
+    if args.sensing_range is not None:
+        if not (math.isfinite(args.sensing_range) and args.sensing_range > 0):
+            raise InputError(source, "--sensing-range", f"must be > 0 m, got {args.sensing_range}")
+        sensing = replace(sensing, range=args.sensing_range)
+    if args.delay is not None:
+        if not 0 <= args.delay <= 1000:
+            raise InputError(source, "--delay", f"must be 0 to 1000 control steps, got {args.delay}")
+        sensing = replace(sensing, delay_steps=args.delay)
+    return replace(world, disturbance=d.Disturbance(wind, sensing))
+
+
 def build_controller(name, world, params=None):
     """A controller by name; a bad name is bad input like a bad file."""
     from fepf_pymunk.controllers import make_controller
@@ -90,7 +165,7 @@ def _cmd_run(args) -> int:
     for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
                                    (args.video, "--video", (".mp4",))):
         atomic.check_target(target, flag, suffixes=suffixes)
-    world = load_world(args.world)
+    world = with_disturbance(load_world(args.world), args, args.world)
     _seed(args.seed, args.world)
     if args.record_every < 1:
         raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
@@ -351,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--params", help="controller parameter file (TOML)")
     run.add_argument("--json", metavar="OUT.json", help="write the run summary as JSON")
     run.add_argument("--seed", type=int, default=0,
-                     help="seed of the run's random generator, handed to the controller (default: 0)")
+                     help="seed of the run's random draws: wind, gusts, sensing noise (default: 0)")
     run.add_argument("--compare", metavar="C1,C2,...",
                      help="fly several controllers on the same world (one table each, overlaid in --plot)")
     run.add_argument("--plot", metavar="FILE.png", help="draw the trajectories (Figs. 7, 9, 10)")
@@ -372,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fly even past the control-step, substep and recording limits (fepf_pymunk/limits.py)")
     run.add_argument("--explain", metavar="UAV@SECONDS",
                      help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
+    add_disturbance_options(run)
     run.set_defaults(func=_cmd_run)
 
     exp = sub.add_parser("explain", help="print the FEPF rule tables as sentences and its membership functions")

@@ -422,11 +422,17 @@ class AirSpace:
         if clamp_speeds(rows, self.speeds[self._member_index], 2.0):
             self._calls.set_velocities()
 
-    def step(self, forces: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
+    def step(self, forces: np.ndarray, dt: float, free: np.ndarray | None = None,
+             wind: np.ndarray | None = None, drag: float = 0.0) -> None:
         """Hold the forces for one control period, in ``substeps`` physics steps.
 
         ``free``: UAVs that cannot touch anything in this period (``contact_reach``);
-        they are integrated here, the others by pymunk. None: pymunk steps every flying UAV."""
+        they are integrated here, the others by pymunk. None: pymunk steps every flying UAV.
+        ``wind``: the air velocity at each UAV [m/s]; its drag ``drag`` (w - v) [N], v the
+        velocity at the period's start, is held with the forces (and under the same speed
+        limit)."""
+        if wind is not None:
+            forces = forces + drag * (wind - self.velocities)
         if free is None or self.speed_cap == "callback":
             free = self._none
         free = free & self.active

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.controllers.base import Controller, Observation
+from fepf_pymunk.disturbance import Air, Disturbance, Gust, Sensors, streams
 from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
 from fepf_pymunk.progress import Progress
@@ -81,6 +82,8 @@ class Flight:
     clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
     record_every: int = 1      # K: every K-th state was recorded (and the last)
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
+    gusts: tuple[Gust, ...] = ()  # every gust of the flight (disturbance.py), the random ones included
+    disturbance: Disturbance | None = None  # what flew it, when not the world's own
     ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
     decisions: dict[int, Decisions] = field(default_factory=dict)  # control step -> what it decided (Watch)
 
@@ -179,7 +182,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         max_time: float | None = None, threshold: float | None = None,
         give_up_after: float | None = None, record_every: int = 1,
         threshold_reading: str = THRESHOLD_READING, budget: Budget = Budget(),
-        progress: bool = False, watch: Watch | None = None) -> Flight:
+        progress: bool = False, watch: Watch | None = None,
+        disturbance: Disturbance | None = None) -> Flight:
     """Fly a world to completion (every UAV parked) or ``max_time``.
 
     ``threshold`` is the safety threshold tau [m] whose violations are counted; by
@@ -197,6 +201,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     long or large flights; the metrics are measured at every step whatever K is.
     ``watch``: record the controller's decisions (``Watch``; a controller that is not
     ``step.Explaining`` has none to record), for the video and explanations.
+    ``disturbance``: the wind and the sensors (disturbance.py; by default the world's
+    ``[wind]`` and ``[sensing]``, none unless it has them), drawn from ``seed`` (None: 0).
     """
     if record_every < 1:
         raise ValueError(f"record_every must be at least 1, got {record_every}")
@@ -263,6 +269,15 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     clock = _time.perf_counter
     bar = None
     show_after = clock() + PROGRESS_AFTER_S if progress and sys.stderr.isatty() else math.inf
+    weather = world.disturbance if disturbance is None else disturbance
+    wind_model = sensors = None
+    if not weather.none:  # a calm, perfectly sensed flight draws nothing and runs exactly as before
+        rng_air, rng_sensors = streams(seed)
+        if not weather.wind.calm:
+            wind_model = Air(weather.wind, world.size, world.dt, n, rng_air, limit)
+        if not weather.sensing.perfect:
+            sensors = Sensors(weather.sensing, rng_sensors)
+    drag = weather.wind.drag
     watched = watch is not None and isinstance(controller, Explaining)
     decisions: dict[int, Decisions] = {}
     while step < max_steps and air.n_active:
@@ -270,12 +285,17 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         s0 = slot(step)
         before, flying = slot_pos[s0], slot_act[s0]
         obs = fleet.observe(air.time, before, slot_vel[s0], flying)
+        if sensors is not None:  # what the UAVs see; every metric below uses the true state
+            obs = sensors.observe(obs)
         if watched:
             watched = _watch_step(controller, obs, step, k, watch, decisions)
         t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = clock()
-        air.step(forces, dt, free)
+        if wind_model is None:
+            air.step(forces, dt, free)
+        else:
+            air.step(forces, dt, free, wind_model.velocity(before, slot_vel[s0], air.time), drag)
         t2 = clock()
         t_observe += t0 - t_obs
         t_controller += t1 - t0
@@ -326,6 +346,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   threshold=float(threshold), threshold_reading=threshold_reading,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded],
+                  gusts=wind_model.gusts if wind_model is not None else (), disturbance=disturbance,
                   ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),
                   decisions=decisions)
 

@@ -10,6 +10,7 @@ records every ``Contact``. The loop (``simulation.fly``) dispatches on these typ
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
@@ -42,6 +43,7 @@ class Observation(NamedTuple):
     active: np.ndarray       # (N,) bool: still flying (not parked at its goal)
     obstacles: "ObstacleSet"  # static geometry
     size: tuple[float, float]  # region width, height [m]
+    sensing_range: float = math.inf  # [m] other UAVs farther than this (centre to centre) are not seen
 
 
 class Fleet(NamedTuple):
@@ -92,8 +94,11 @@ class Engine(Protocol):
     contacts: list[Contact]
     reach: float             # [m] a UAV farther than this from everything needs no contact check
 
-    def step(self, command: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
-        """Advance one control period under ``command`` (``free``: UAVs far from everything)."""
+    def step(self, command: np.ndarray, dt: float, free: np.ndarray | None = None,
+             wind: np.ndarray | None = None, drag: float = 0.0) -> None:
+        """Advance one control period under ``command`` (``free``: UAVs far from everything);
+        ``wind``: the air velocity at each UAV [m/s], pulling it with drag coefficient
+        ``drag`` [N s/m] (disturbance.py)."""
 
     def park(self, i: int) -> None:
         """UAV i has arrived: it stops and leaves the flight."""

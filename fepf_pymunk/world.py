@@ -6,13 +6,14 @@ Units: metres, seconds, m/s; the origin is the lower-left corner of the region
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from fepf_pymunk.disturbance import Disturbance, parse_disturbance
 from fepf_pymunk.errors import InputError
 from fepf_pymunk import limits
 from fepf_pymunk.obstacle_kinds import KINDS, Circle, ObstacleSpec, PointCloud, Polygon
@@ -43,6 +44,7 @@ class WorldSpec:
     uavs: tuple[UavSpec, ...]
     obstacles: tuple[ObstacleSpec, ...]
     source: str = "<memory>"      # the file it came from, for messages
+    disturbance: Disturbance = field(default_factory=Disturbance)  # [wind] and [sensing]: none by default
 
     @cached_property
     def obstacle_set(self):
@@ -91,10 +93,11 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
         raise InputError(source, "uav", "at least one [[uav]] is required")
 
     obstacles = [_parse_obstacle(t, i) for i, t in enumerate(top.tables("obstacle"))]
+    disturbance = parse_disturbance(top)
     top.finish()
 
     world = WorldSpec(name=name, size=size, dt=dt, max_time=max_time, goal_tolerance=tol,
-                      uavs=tuple(uavs), obstacles=tuple(obstacles), source=source)
+                      uavs=tuple(uavs), obstacles=tuple(obstacles), source=source, disturbance=disturbance)
     _check_names(world)
     _check_placement(world)
     return world

@@ -107,8 +107,11 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
         if len(pairs):
             i, j = act[pairs[:, 0]], act[pairs[:, 1]]
             i, j = np.concatenate([i, j]), np.concatenate([j, i])
-            d = norm2(pos[j] - pos[i]) - r[i] - r[j]
+            centre = norm2(pos[j] - pos[i])
+            d = centre - r[i] - r[j]
             keep = d < reach
+            if obs.sensing_range < math.inf:  # other UAVs beyond the sensing range are not seen
+                keep &= centre <= obs.sensing_range
             parts_i.append(i[keep]); parts_j.append(j[keep]); parts_k.append(np.full(keep.sum(), KIND_UAV))
             parts_d.append(d[keep]); parts_p.append(pos[j[keep]])
     # UAV-static: enclosing circles within reach, then the exact hull distance

@@ -46,7 +46,8 @@ C_REACH, C_THRESHOLD, C_COS, C_SIN, C_RESPONSE, C_MAX_ACCEL, C_STILL = range(7)
 C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(7, 13)
 C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing circles and grid lists begin
 C_GOAL_FADE = 16  # 1.0: fade static obstacles' pushes where the line to the goal keeps clear (fields.goal_fade)
-N_CONSTS = 17
+C_SENSING = 17    # [m] other UAVs beyond this centre distance are not seen (Observation.sensing_range)
+N_CONSTS = 18
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -154,6 +155,11 @@ class KernelData:
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
     capacity: int       # UAVs the scratch in ``tables`` has room for
 
+    @property
+    def sensing_slot(self) -> int:
+        """Where in ``tables`` the sensing range is: the one constant a call may set."""
+        return int(self.tables[H_PARAMS]) + CONST_ROW * PARAM_COLS + C_SENSING
+
     def larger_tables(self, n_uavs: int) -> np.ndarray:
         """A copy of ``tables`` with scratch for ``n_uavs``, for a call with more UAVs than
         ``capacity`` (allocated on every such call: no flight makes one, see ``Fepf.build``)."""
@@ -186,6 +192,7 @@ class KernelData:
         consts[[C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS]] = gx, gy, cell, nx, ny, max_radius
         consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
         consts[C_GOAL_FADE] = float(goal_fade)
+        consts[C_SENSING] = math.inf
         params = np.vstack([pack_fuzzy(fis1, fis2), consts])
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
@@ -318,9 +325,10 @@ def _bin_uavs(pos, active, xmin, ymin, ucell, unx, uny, cell_of, uitems, ustart)
 
 
 @njit(cache=True, _nrt=False)
-def _uav_neighbours(i, pos, radii, reach, window, cell_of, uitems, ustart, unx, uny, near_j, near_d):
-    """The other UAVs within ``reach`` (surface to surface) of UAV i, from the 3 x 3 cells
-    around it, sorted by index into near_j / near_d (their clearances); returns how many."""
+def _uav_neighbours(i, pos, radii, reach, window, sensing, cell_of, uitems, ustart, unx, uny, near_j, near_d):
+    """The other UAVs within ``reach`` (surface to surface) and seen (centre distance at most
+    ``sensing``) of UAV i, from the 3 x 3 cells around it, sorted by index into near_j /
+    near_d (their clearances); returns how many."""
     xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
     cnt = 0
     cx, cy = cell_of[i] % unx, cell_of[i] // unx
@@ -335,7 +343,10 @@ def _uav_neighbours(i, pos, radii, reach, window, cell_of, uitems, ustart, unx, 
                 lim = reach + ri + radii[j]
                 if dx * dx + dy * dy > lim * lim * PREFILTER:  # surely out of reach: no hypot
                     continue
-                d = math.hypot(dx, dy) - ri - radii[j]
+                centre = math.hypot(dx, dy)
+                if centre > sensing:
+                    continue
+                d = centre - ri - radii[j]
                 if d < reach:
                     w = cnt  # insertion sort by index: a handful of neighbours
                     while w > 0 and near_j[w - 1] > j:
@@ -479,8 +490,8 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         acc[0] = 0.0
         acc[1] = 0.0
         # pushes in the reference's canonical order: UAVs, static obstacles, merged ellipses, each by index
-        for u in range(_uav_neighbours(i, pos, radii, reach, window, cell_of, uitems, ustart, unx, uny,
-                                       near_j, near_d)):
+        for u in range(_uav_neighbours(i, pos, radii, reach, window, consts[C_SENSING], cell_of, uitems, ustart,
+                                       unx, uny, near_j, near_d)):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
                   speed[j], cos_a, sin_a, params, 1.0)

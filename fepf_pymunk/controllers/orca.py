@@ -144,8 +144,14 @@ class OrcaSpace:
         return self.corners[node]
 
     # --- the airspace interface ---------------------------------------------------------
-    def step(self, preferred: np.ndarray, dt: float, free: np.ndarray | None = None) -> None:
-        """One ORCA step (``free`` is the pymunk airspace's hint; ORCA moves every agent)."""
+    def step(self, preferred: np.ndarray, dt: float, free: np.ndarray | None = None,
+             wind: np.ndarray | None = None, drag: float = 0.0) -> None:
+        """One ORCA step (``free`` is the pymunk airspace's hint; ORCA moves every agent).
+
+        ``wind``: ORCA commands velocities, so the air acts through the autopilot that
+        would fly them: a UAV of mass m tracking velocity v_o with response time T against
+        the drag k (w - v) settles at v = v_o + beta (w - v_o), beta = k T / (m + k T)
+        (quasi-steady, ``wind_beta``); each agent then moves at that velocity this step."""
         t_in = time.perf_counter()
         for i in np.flatnonzero(self.active):
             self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
@@ -154,9 +160,18 @@ class OrcaSpace:
         self.orca_seconds += time.perf_counter() - t0  # ORCA's own (C++) work, for benchmarks
         self._steps += 1
         self.time = self._steps * dt
+        before = self.positions.copy() if wind is not None else None
         for i in np.flatnonzero(self.active):
             self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
             self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+        if wind is not None and before is not None:
+            beta = wind_beta(drag)
+            for i in np.flatnonzero(self.active):
+                v = self.velocities[i] + beta * (wind[i] - self.velocities[i])
+                self.positions[i] = before[i] + v * dt
+                self.velocities[i] = v
+                self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
+                self.sim.set_agent_velocity(int(i), (float(v[0]), float(v[1])))
         self.binding_seconds += time.perf_counter() - t_in  # ORCA as a Python caller pays for it
         self._detect_contacts()
 
@@ -188,6 +203,14 @@ class OrcaSpace:
             self.sim.set_agent_max_speed(int(i), 0.0)
             self.sim.set_agent_pref_velocity(int(i), (0.0, 0.0))
             self._touching = {c for c in self._touching if i not in c}
+
+
+def wind_beta(drag: float) -> float:
+    """The share of the air-relative velocity an ORCA agent's autopilot cannot reject:
+    k T / (m + k T) for drag k [N s/m], the autopilot's response time T and the UAV mass."""
+    from fepf_pymunk.controllers.base import RESPONSE_TIME_S
+    from fepf_pymunk.physics import UAV_MASS_KG
+    return drag * RESPONSE_TIME_S / (UAV_MASS_KG + drag * RESPONSE_TIME_S)
 
 
 @dataclass

@@ -1,0 +1,326 @@
+"""Wind, gusts and sensing noise: the uncertainties behind tau1 and tau2 (Sec. 3.1.2).
+
+The air moves: a steady wind, Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797, the
+low-altitude form) and discrete "1-cosine" gusts add up to an air velocity at each UAV,
+and the air pulls each UAV toward it with a linear drag force F = k (w - v) (``drag``,
+[N s/m]; a UAV of mass m left alone drifts to the wind's speed with time constant m / k).
+The loop adds this force to the controller's, for every UAV at once, once per control
+step, inside the same speed limits.
+
+The UAVs' knowledge is imperfect: each UAV's state estimate (position, velocity) carries
+Gaussian errors, redrawn every control step; cooperative UAVs broadcast their estimates,
+so every UAV sees the same erroneous state of a neighbour (and of itself). Optionally
+other UAVs beyond a sensing range are not seen, and what is seen is a few control steps
+old. The controller sees only that observation; every metric uses the true state.
+
+Every draw comes from one ``numpy.random.Generator`` seeded by the run's seed (through
+``numpy.random.SeedSequence``, one stream for the air and one for the sensors), so the
+same seed gives the same gusts and noise whatever else runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numba import njit
+
+KNOT_MPS = 0.514444       # [m/s] one knot
+FOOT_M = 0.3048           # [m] one foot
+ALTITUDE_M = 50.0         # [m] flight altitude the turbulence scales are evaluated at (low-altitude form)
+DRAG_N_S_PER_M = 0.5      # [N s/m] default linear drag k: a 1 kg UAV drifts with the wind in m / k = 2 s
+GUST_SPEED_MPS = 10.0     # [m/s] default speed a gust front travels across the region
+MIN_AIRSPEED_MPS = 1.0    # [m/s] turbulence of a UAV slower than this decorrelates at this speed
+
+# MIL-HDBK-1797 low-altitude turbulence: the wind speed at 20 ft, per intensity
+W20_KNOTS = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+
+
+@dataclass(frozen=True)
+class Turbulence:
+    """Dryden turbulence of standard deviation ``sigma`` [m/s] in each horizontal component
+    and length scale ``length`` [m]: first-order shaping along each UAV's path,
+    u_{k+1} = a u_k + sigma sqrt(1 - a^2) n_k with a = exp(-V dt / L) (the exact
+    discretisation of the Dryden longitudinal filter; its variance is sigma^2 and its
+    autocorrelation exp(-x / L) over the distance x flown)."""
+
+    sigma: float    # [m/s]
+    length: float   # [m]
+    name: str = ""  # "light", "moderate", "severe" or "" (explicit)
+
+    @classmethod
+    def named(cls, name: str, altitude_m: float = ALTITUDE_M) -> "Turbulence":
+        """MIL-HDBK-1797's low-altitude model at ``altitude_m``: sigma_w = 0.1 W20,
+        sigma_u / sigma_w = 1 / (0.177 + 0.000823 h)^0.4, L_u = h / (0.177 + 0.000823 h)^1.2
+        (h in feet): the horizontal components' intensity and scale."""
+        h = altitude_m / FOOT_M
+        base = 0.177 + 0.000823 * h
+        sigma_w = 0.1 * W20_KNOTS[name] * KNOT_MPS
+        return cls(sigma_w / base ** 0.4, h / base ** 1.2 * FOOT_M, name)
+
+
+@dataclass(frozen=True)
+class Gust:
+    """A discrete "1-cosine" gust: a front travelling along ``direction`` (unit vector) at
+    ``speed`` [m/s], entering the region at its upwind edge at time ``start`` [s]; at a
+    point the front has passed by xi metres the air moves along ``direction`` at
+    amplitude / 2 (1 - cos(2 pi xi / length)) for 0 <= xi <= length: its peak (the full
+    amplitude) reaches a point length / 2 behind the front."""
+
+    amplitude: float          # [m/s]
+    length: float             # [m]
+    direction: tuple[float, float]
+    start: float              # [s]
+    speed: float = GUST_SPEED_MPS  # [m/s]
+
+    def peak_time(self, point, size) -> float:
+        """When the gust's peak reaches ``point`` [s] (for tests and pictures)."""
+        d = np.asarray(self.direction)
+        return self.start + (float(np.dot(point, d)) - _upwind(d, size) + self.length / 2) / self.speed
+
+
+@dataclass(frozen=True)
+class RandomGusts:
+    """Gusts at random times (a Poisson process of ``rate`` [1/s]) from uniformly random
+    directions, each of the given amplitude and length."""
+
+    rate: float               # [1/s]
+    amplitude: float          # [m/s]
+    length: float             # [m]
+    speed: float = GUST_SPEED_MPS
+
+
+@dataclass(frozen=True)
+class Wind:
+    velocity: tuple[float, float] = (0.0, 0.0)   # [m/s] steady wind
+    turbulence: Turbulence | None = None
+    gusts: tuple[Gust, ...] = ()
+    random_gusts: RandomGusts | None = None
+    drag: float = DRAG_N_S_PER_M                  # [N s/m]
+
+    @property
+    def calm(self) -> bool:
+        return (self.velocity == (0.0, 0.0) and self.turbulence is None and not self.gusts
+                and self.random_gusts is None)
+
+
+@dataclass(frozen=True)
+class Sensing:
+    position_noise: float = 0.0   # [m] standard deviation of each coordinate of a state estimate
+    velocity_noise: float = 0.0   # [m/s]
+    range: float | None = None    # [m] other UAVs farther than this (centre to centre) are not seen
+    delay_steps: int = 0          # the observation is this many control steps old
+
+    @property
+    def perfect(self) -> bool:
+        return self.position_noise == 0 and self.velocity_noise == 0 and self.range is None and self.delay_steps == 0
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """What a world (or a command line's overrides) says about the air and the sensors."""
+
+    wind: Wind = field(default_factory=Wind)
+    sensing: Sensing = field(default_factory=Sensing)
+
+    @property
+    def none(self) -> bool:
+        return self.wind.calm and self.sensing.perfect
+
+    def describe(self) -> dict | None:
+        """JSON-ready, for summaries (None: calm and perfectly sensed)."""
+        if self.none:
+            return None
+        w, s = self.wind, self.sensing
+        t = w.turbulence
+        return {"wind_mps": list(w.velocity),
+                "turbulence": None if t is None else {"level": t.name or "explicit", "sigma_mps": round(t.sigma, 3),
+                                                      "length_m": round(t.length, 1)},
+                "gusts": len(w.gusts), "random_gusts_per_s": None if w.random_gusts is None else w.random_gusts.rate,
+                "drag_n_s_per_m": w.drag, "position_noise_m": s.position_noise, "velocity_noise_mps": s.velocity_noise,
+                "sensing_range_m": s.range, "delay_steps": s.delay_steps}
+
+    def with_overrides(self, **changes) -> "Disturbance":
+        """A copy with wind / sensing fields replaced (``wind_velocity=``, ``turbulence=``,
+        ``random_gusts=``, ``position_noise=``, ``velocity_noise=``...)."""
+        wind, sensing = self.wind, self.sensing
+        w = {k[5:] if k.startswith("wind_") else k: v for k, v in changes.items()
+             if k in ("wind_velocity", "turbulence", "random_gusts", "gusts", "drag")}
+        s = {k: v for k, v in changes.items() if k in ("position_noise", "velocity_noise", "range", "delay_steps")}
+        return Disturbance(replace(wind, **w), replace(sensing, **s))
+
+
+def _upwind(direction: np.ndarray, size) -> float:
+    """The smallest projection of the region's corners on ``direction``: where fronts enter."""
+    w, h = size
+    corners = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+    return float((corners @ direction).min())
+
+
+class Air:
+    """The air of one flight: the wind velocity at every UAV, one call per control step."""
+
+    def __init__(self, wind: Wind, size, dt: float, n_uavs: int, rng: np.random.Generator, max_time: float):
+        self.wind, self.dt, self.rng = wind, dt, rng
+        self.steady = np.asarray(wind.velocity, dtype=float)
+        self.turb = np.zeros((n_uavs, 2))
+        if wind.turbulence is not None:  # stationary from the start: the first state has the model's variance
+            self.turb = rng.normal(0.0, wind.turbulence.sigma, (n_uavs, 2))
+        gusts = list(wind.gusts)
+        if wind.random_gusts is not None:  # the whole flight's random gusts, drawn up front
+            g = wind.random_gusts
+            t = 0.0
+            while g.rate > 0:
+                t += rng.exponential(1.0 / g.rate)
+                if t > max_time:
+                    break
+                a = rng.uniform(0.0, 2 * math.pi)
+                gusts.append(Gust(g.amplitude, g.length, (math.cos(a), math.sin(a)), t, g.speed))
+        self.gusts = tuple(gusts)
+        self._dirs = np.array([g.direction for g in gusts], dtype=float).reshape(-1, 2)
+        self._offset = np.array([_upwind(d, size) for d in self._dirs])
+        self._g = np.array([[g.amplitude, g.length, g.start, g.speed] for g in gusts], dtype=float).reshape(-1, 4)
+
+    def gust_velocity(self, positions: np.ndarray, time: float) -> np.ndarray:
+        """The gusts' air velocity at each position (N, 2) [m/s] at ``time`` [s]."""
+        out = np.zeros((len(positions), 2))
+        for m in range(len(positions)):
+            out[m, 0], out[m, 1] = gust_at(positions[m, 0], positions[m, 1], time, self._dirs, self._offset, self._g)
+        return out
+
+    def velocity(self, positions: np.ndarray, velocities: np.ndarray, time: float) -> np.ndarray:
+        """The air velocity at each UAV now (N, 2) [m/s]; advances the turbulence one step
+        (one compiled call for every UAV; the Generator draws the step's normals)."""
+        t = self.wind.turbulence
+        noise = self.rng.standard_normal(self.turb.shape) if t is not None else self.turb
+        out = np.empty((len(positions), 2))
+        _air_step(positions, velocities, float(time), float(self.dt), self.steady, self._dirs, self._offset, self._g,
+                  self.turb, noise, 0.0 if t is None else t.sigma, 1.0 if t is None else t.length, t is not None,
+                  MIN_AIRSPEED_MPS, out)
+        return out
+
+
+@njit(cache=True, _nrt=False)
+def gust_at(x, y, time, dirs, offset, g):
+    """The air velocity of every gust at (x, y) at ``time``: each front's 1-cosine profile
+    (``Gust``), along its direction; gust rows are amplitude, length, start, speed."""
+    vx = vy = 0.0
+    for k in range(g.shape[0]):
+        xi = g[k, 3] * (time - g[k, 2]) - (x * dirs[k, 0] + y * dirs[k, 1] - offset[k])
+        if 0.0 <= xi <= g[k, 1]:
+            mag = 0.5 * g[k, 0] * (1.0 - math.cos(2.0 * math.pi * xi / g[k, 1]))
+            vx += mag * dirs[k, 0]
+            vy += mag * dirs[k, 1]
+    return vx, vy
+
+
+@njit(cache=True, _nrt=False)
+def _air_step(pos, vel, time, dt, steady, dirs, offset, g, turb, noise, sigma, length, turbulent, min_speed, out):
+    """Steady wind + gusts + the turbulence state into ``out``, then the turbulence one
+    step on: u <- a u + sigma sqrt(1 - a^2) n, a = exp(-V dt / L), V the UAV's speed (at
+    least ``min_speed``)."""
+    for i in range(pos.shape[0]):
+        gx, gy = gust_at(pos[i, 0], pos[i, 1], time, dirs, offset, g)
+        out[i, 0], out[i, 1] = steady[0] + gx, steady[1] + gy
+        if turbulent:
+            out[i, 0] += turb[i, 0]
+            out[i, 1] += turb[i, 1]
+            v = max(math.hypot(vel[i, 0], vel[i, 1]), min_speed)
+            a = math.exp(-v * dt / length)
+            b = sigma * math.sqrt(1.0 - a * a)
+            turb[i, 0] = a * turb[i, 0] + b * noise[i, 0]
+            turb[i, 1] = a * turb[i, 1] + b * noise[i, 1]
+
+
+class Sensors:
+    """What the UAVs observe of one flight: the true observation with each state estimate's
+    error redrawn every step, seen ``delay_steps`` late, other UAVs limited to ``range``."""
+
+    def __init__(self, sensing: Sensing, rng: np.random.Generator):
+        self.sensing, self.rng = sensing, rng
+        self.history: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def observe(self, obs):
+        s = self.sensing
+        pos, vel = obs.positions, obs.velocities
+        if s.delay_steps:
+            self.history.append((pos.copy(), vel.copy()))
+            if len(self.history) > s.delay_steps + 1:
+                self.history.pop(0)
+            pos, vel = self.history[0]   # the oldest kept: delay_steps old once the flight has run that long
+        if s.position_noise:
+            pos = pos + self.rng.normal(0.0, s.position_noise, pos.shape)
+        if s.velocity_noise:
+            vel = vel + self.rng.normal(0.0, s.velocity_noise, vel.shape)
+        return obs._replace(positions=pos, velocities=vel,
+                            sensing_range=math.inf if s.range is None else float(s.range))
+
+
+def streams(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:
+    """The air's and the sensors' generators of a run (seed None: 0)."""
+    air, sensors = np.random.SeedSequence(0 if seed is None else int(seed)).spawn(2)
+    return np.random.default_rng(air), np.random.default_rng(sensors)
+
+
+# ---------------------------------------------------------------- world-file sections
+def _direction(t, key: str) -> tuple[float, float]:
+    deg = t.number(key)
+    return (math.cos(math.radians(deg)), math.sin(math.radians(deg)))
+
+
+def parse_turbulence(t, key: str = "turbulence") -> Turbulence | None:
+    """``turbulence = "light" | "moderate" | "severe"`` or ``{ sigma_mps = .., length_m = .. }``."""
+    if not t.has(key):
+        return None
+    value = t.raw(key)
+    if isinstance(value, str):
+        if value not in W20_KNOTS:
+            raise t.error(key, f"must be one of {', '.join(W20_KNOTS)} or {{ sigma_mps, length_m }}, got {value!r}")
+        return Turbulence.named(value)
+    sub = t.table(key)
+    turb = Turbulence(sub.number("sigma_mps", minimum=0.0, maximum=100.0), sub.number("length_m", positive=True))
+    sub.finish()
+    return turb
+
+
+def parse_wind(t) -> Wind:
+    """The ``[wind]`` section (see docs/robustness.md)."""
+    velocity = t.vec2("velocity") if t.has("velocity") else (0.0, 0.0)
+    for i, v in enumerate(velocity):
+        if abs(v) > 100.0:
+            raise t.error("velocity", f"component {i} must be within +-100 m/s, got {v:g}")
+    turbulence = parse_turbulence(t)
+    gusts = []
+    for g in t.tables("gust"):
+        gusts.append(Gust(g.number("amplitude_mps", minimum=0.0, maximum=100.0), g.number("length_m", positive=True),
+                          _direction(g, "direction_deg"), g.number("start_s", minimum=0.0),
+                          g.number("speed_mps", GUST_SPEED_MPS, positive=True)))
+        g.finish()
+    random_gusts = None
+    if t.has("random_gusts"):
+        r = t.table("random_gusts")
+        random_gusts = RandomGusts(r.number("rate_per_s", minimum=0.0, maximum=10.0),
+                                   r.number("amplitude_mps", minimum=0.0, maximum=100.0),
+                                   r.number("length_m", positive=True), r.number("speed_mps", GUST_SPEED_MPS,
+                                                                                 positive=True))
+        r.finish()
+    drag = t.number("drag_n_s_per_m", DRAG_N_S_PER_M, positive=True, maximum=1e3)
+    t.finish()
+    return Wind(velocity, turbulence, tuple(gusts), random_gusts, drag)
+
+
+def parse_sensing(t) -> Sensing:
+    """The ``[sensing]`` section (see docs/robustness.md)."""
+    s = Sensing(t.number("position_noise_m", 0.0, minimum=0.0, maximum=1e3),
+                t.number("velocity_noise_mps", 0.0, minimum=0.0, maximum=1e3),
+                t.number("range_m", positive=True) if t.has("range_m") else None,
+                t.integer("delay_steps", 0, minimum=0, maximum=1000))
+    t.finish()
+    return s
+
+
+def parse_disturbance(top) -> Disturbance:
+    wind = parse_wind(top.table("wind")) if top.has("wind") else Wind()
+    sensing = parse_sensing(top.table("sensing")) if top.has("sensing") else Sensing()
+    return Disturbance(wind, sensing)
