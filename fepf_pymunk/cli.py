@@ -174,8 +174,11 @@ def _cmd_run(args) -> int:
     if args.params is not None and "fepf" not in names:
         raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
                                                   f"--controller fepf only, not {', '.join(names)}")
-    if args.follow is not None and not (args.video or args.snapshot):
-        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video or --snapshot too")
+    if args.follow is not None and not (args.video or args.snapshot or args.plot):
+        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot or --plot too")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
+                                                    f"{', '.join(u.name for u in world.uavs)})")
     if args.zoom is not None and not args.snapshot:
         raise InputError(args.world, "--zoom", "sets the --snapshot's view: give --snapshot too")
     if args.params is not None:
@@ -218,7 +221,8 @@ def _cmd_run(args) -> int:
         print(f"wrote {args.json}")
     if args.plot:
         from fepf_pymunk.plots import plot_trajectories
-        plot_trajectories(flights, args.plot)
+        follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
+        plot_trajectories(flights, args.plot, follow=follow)
         print(f"wrote {args.plot}")
     if args.snapshot:
         from fepf_pymunk.render.video import VideoSettings, render_snapshot
@@ -376,6 +380,8 @@ def _cmd_compare(args) -> int:
         raise InputError(args.out, "--cases", f"must be at least 1, got {cases}")
     controllers = _controller_names(",".join(controllers), args.out, "--controllers")
     out = Path(args.out)
+    if args.disturbance is not None:
+        return _sweep(args, controllers, uavs, cases, seed, out)
     mapper = _mapper(args.workers, args.dask_scheduler, args.out)
     try:
         rows = run_compare(controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
@@ -388,6 +394,29 @@ def _cmd_compare(args) -> int:
                f"{','.join(map(str, uavs))} --cases {cases} --seed {seed}") + f" --out {args.out}"
     write_report(rows, controllers, out, shapes, command)
     print(f"wrote {out / 'cases.csv'} ({len(rows)} flights) and {out / 'report.md'}")
+    return 0
+
+
+def _sweep(args, controllers, uavs, cases, seed, out) -> int:
+    """compare --disturbance: the robustness sweep (fepf_pymunk/robustness.py)."""
+    from fepf_pymunk.disturbance import LEVELS
+    from fepf_pymunk.robustness import CSV_NAME, run_sweep, write_report
+    levels = comma_list(args.disturbance)
+    bad = [lv for lv in levels if lv not in LEVELS]
+    if not levels or bad:
+        raise InputError(args.out, "--disturbance", f"levels are {', '.join(LEVELS)}, got {args.disturbance!r}")
+    if args.paper:
+        raise InputError(args.out, "--disturbance", "the paper's protocol is calm: give --controllers, --uavs, "
+                                                    "--cases instead of --paper")
+    mapper = _mapper(args.workers, args.dask_scheduler, args.out)
+    try:
+        rows = run_sweep(levels, controllers, uavs, cases, seed, out, mapper, progress=not args.quiet)
+    finally:
+        mapper.close()
+    command = (f"python -m fepf_pymunk compare --disturbance {','.join(levels)} --controllers {','.join(controllers)} "
+               f"--uavs {','.join(map(str, uavs))} --cases {cases} --seed {seed} --out {args.out}")
+    write_report(rows, levels, controllers, out, command)
+    print(f"wrote {out / CSV_NAME} ({len(rows)} flights) and {out / 'robustness.md'}")
     return 0
 
 
@@ -487,6 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--dask-scheduler", metavar="ADDRESS", help="fly on a dask.distributed cluster")
     cmp_.add_argument("--paper", action="store_true",
                       help="exactly the paper's protocol: epf,fepf1,fepf2 x 4..14 UAVs x 100 cases, seed 0")
+    cmp_.add_argument("--disturbance", metavar="LEVELS",
+                      help="the robustness sweep: fly every case at each named level (calm, light, moderate, "
+                           "severe; docs/robustness.md) into DIR/robustness.csv and robustness.md")
     cmp_.add_argument("--out", required=True, metavar="DIR")
     cmp_.add_argument("--quiet", action="store_true")
     cmp_.set_defaults(func=_cmd_compare)

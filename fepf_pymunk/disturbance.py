@@ -324,3 +324,25 @@ def parse_disturbance(top) -> Disturbance:
     wind = parse_wind(top.table("wind")) if top.has("wind") else Wind()
     sensing = parse_sensing(top.table("sensing")) if top.has("sensing") else Sensing()
     return Disturbance(wind, sensing)
+
+
+# ---------------------------------------------------------------- named levels (docs/robustness.md)
+def _level(wind_mps: float, turbulence: Turbulence | None, gust_rate: float, gust_mps: float, pos_m: float,
+           vel_mps: float, delay_steps: int = 0) -> Disturbance:
+    return Disturbance(Wind(velocity=(wind_mps, 0.0), turbulence=turbulence,
+                            random_gusts=RandomGusts(gust_rate, gust_mps, 60.0) if gust_rate else None),
+                       Sensing(position_noise=pos_m, velocity_noise=vel_mps, delay_steps=delay_steps))
+
+
+# the robustness sweep's levels: steady wind along +x [m/s], Dryden intensity, random
+# 60 m gusts (rate [1/s], amplitude [m/s]), state-estimate noise (position [m], velocity [m/s]);
+# "extreme" goes past MIL-HDBK-1797's severe (twice its intensity, a gust every 10 s, metre-
+# scale state errors seen 0.2 s late) to find where the controllers break
+LEVELS: dict[str, Disturbance] = {
+    "calm": Disturbance(),
+    "light": _level(3.0, Turbulence.named("light"), 0.01, 4.0, 0.1, 0.05),
+    "moderate": _level(6.0, Turbulence.named("moderate"), 0.02, 8.0, 0.3, 0.15),
+    "severe": _level(9.0, Turbulence.named("severe"), 0.04, 12.0, 0.6, 0.3),
+    "extreme": _level(12.0, Turbulence(2 * Turbulence.named("severe").sigma, Turbulence.named("severe").length,
+                                       "twice severe"), 0.1, 20.0, 2.0, 1.0, delay_steps=4),
+}

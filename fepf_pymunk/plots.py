@@ -113,10 +113,11 @@ def _draw_obstacles(ax, world) -> None:
         o.draw(canvas)
 
 
-def plot_trajectories(flights, path, title: str | None = None) -> None:
+def plot_trajectories(flights, path, title: str | None = None, follow: int | None = None) -> None:
     """Trajectories like the paper's Figs. 7, 9 and 10; several flights of one world (one
     per controller) are overlaid, each with its arrivals, total path length and contacts
-    in the legend (a short total with UAVs not home is not a good flight)."""
+    in the legend (a short total with UAVs not home is not a good flight). ``follow``: also
+    the positions UAV ``follow`` was seen at (sensing noise and delay), when they differ."""
     world = flights[0].world
     fig, ax = figure(figsize=(7.5, 7.5 * world.size[1] / world.size[0] + 0.4))
     _draw_obstacles(ax, world)
@@ -135,6 +136,12 @@ def plot_trajectories(flights, path, title: str | None = None) -> None:
         ax.plot([], [], style, color="0.2",
                 label=f"{flight.controller}: {home}/{len(world.uavs)} home, {total:.1f} m"
                       + (f", {contacts} contacts" if contacts else ""))
+    if follow is not None and flights[0].seen_positions is not None:
+        f = flights[0]
+        alive = np.flatnonzero(f.active[:, follow])
+        seen = f.seen_positions[alive[alive < len(f.seen_positions)], follow]
+        ax.plot(seen[:, 0], seen[:, 1], ".", color=cmap(follow % 10), ms=2, alpha=0.5, zorder=2,
+                label=f"{world.uavs[follow].name} as seen ({f.controller})")
     for i, u in enumerate(world.uavs):
         ax.plot(*u.start, "o", color=cmap(i % 10), ms=5, zorder=4)
         ax.plot(*u.goal, "*", color=cmap(i % 10), ms=11, mec="k", mew=0.5, zorder=4)

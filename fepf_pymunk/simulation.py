@@ -84,6 +84,8 @@ class Flight:
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
     gusts: tuple[Gust, ...] = ()  # every gust of the flight (disturbance.py), the random ones included
     disturbance: Disturbance | None = None  # what flew it, when not the world's own
+    air_velocity: np.ndarray | None = None   # (R, N, 2) [m/s] the air at each UAV at each recorded state (wind)
+    seen_positions: np.ndarray | None = None  # (R, N, 2) [m] where the UAVs were seen (sensing noise, delay)
     ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
     decisions: dict[int, Decisions] = field(default_factory=dict)  # control step -> what it decided (Watch)
 
@@ -278,6 +280,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         if not weather.sensing.perfect:
             sensors = Sensors(weather.sensing, rng_sensors)
     drag = weather.wind.drag
+    air_log = np.zeros((rows, n, 2)) if wind_model is not None else None   # lazy zeros, like the states
+    seen_log = np.zeros((rows, n, 2)) if sensors is not None else None
     watched = watch is not None and isinstance(controller, Explaining)
     decisions: dict[int, Decisions] = {}
     while step < max_steps and air.n_active:
@@ -285,8 +289,11 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         s0 = slot(step)
         before, flying = slot_pos[s0], slot_act[s0]
         obs = fleet.observe(air.time, before, slot_vel[s0], flying)
+        kept = step if k == 1 else (step // k if step % k == 0 else -1)  # the recorded row of this state
         if sensors is not None:  # what the UAVs see; every metric below uses the true state
             obs = sensors.observe(obs)
+            if seen_log is not None and kept >= 0:
+                seen_log[kept] = obs.positions
         if watched:
             watched = _watch_step(controller, obs, step, k, watch, decisions)
         t0 = clock()
@@ -295,7 +302,10 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         if wind_model is None:
             air.step(forces, dt, free)
         else:
-            air.step(forces, dt, free, wind_model.velocity(before, slot_vel[s0], air.time), drag)
+            wind = wind_model.velocity(before, slot_vel[s0], air.time)
+            air.step(forces, dt, free, wind, drag)
+            if air_log is not None and kept >= 0:
+                air_log[kept] = wind
         t2 = clock()
         t_observe += t0 - t_obs
         t_controller += t1 - t0
@@ -347,6 +357,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded],
                   gusts=wind_model.gusts if wind_model is not None else (), disturbance=disturbance,
+                  air_velocity=None if air_log is None else air_log[:n_recorded],
+                  seen_positions=None if seen_log is None else seen_log[:n_recorded],
                   ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),
                   decisions=decisions)
 

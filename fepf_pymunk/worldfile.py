@@ -4,6 +4,7 @@ bytes (the generator's reproducibility rests on it)."""
 from __future__ import annotations
 
 import json
+import math
 
 from fepf_pymunk.obstacle_kinds import toml_entry
 from fepf_pymunk.world import ObstacleSpec, WorldSpec
@@ -32,7 +33,37 @@ def format_world(world: WorldSpec, header: str = "", notes: dict[str, str] | Non
                                                f"speed = {_num(u.speed, digits)}    # [m/s]"])
     for o in world.obstacles:
         lines += _entry("obstacle", o.name, notes, [_shape(o, digits)])
+    lines += _disturbance(world)
     return "\n".join(lines) + "\n"
+
+
+def _disturbance(world: WorldSpec) -> list[str]:
+    """The [wind] and [sensing] sections, when the world has them (exact floats: repr)."""
+    from fepf_pymunk.disturbance import DRAG_N_S_PER_M, GUST_SPEED_MPS
+    wind, sensing = world.disturbance.wind, world.disturbance.sensing
+    lines: list[str] = []
+    if not wind.calm:
+        lines += ["", "[wind]", f"velocity = [{wind.velocity[0]!r}, {wind.velocity[1]!r}]    # [m/s]"]
+        t = wind.turbulence
+        if t is not None:
+            lines.append(f'turbulence = "{t.name}"' if t.name in ("light", "moderate", "severe")
+                         else f"turbulence = {{ sigma_mps = {t.sigma!r}, length_m = {t.length!r} }}")
+        if wind.drag != DRAG_N_S_PER_M:
+            lines.append(f"drag_n_s_per_m = {wind.drag!r}")
+        r = wind.random_gusts
+        if r is not None:
+            lines += ["", "[wind.random_gusts]", f"rate_per_s = {r.rate!r}", f"amplitude_mps = {r.amplitude!r}",
+                      f"length_m = {r.length!r}"] + ([f"speed_mps = {r.speed!r}"] if r.speed != GUST_SPEED_MPS else [])
+        for g in wind.gusts:
+            deg = math.degrees(math.atan2(g.direction[1], g.direction[0]))
+            lines += ["", "[[wind.gust]]", f"amplitude_mps = {g.amplitude!r}", f"length_m = {g.length!r}",
+                      f"direction_deg = {deg!r}", f"start_s = {g.start!r}", f"speed_mps = {g.speed!r}"]
+    if not sensing.perfect:
+        lines += ["", "[sensing]", f"position_noise_m = {sensing.position_noise!r}",
+                  f"velocity_noise_mps = {sensing.velocity_noise!r}", f"delay_steps = {sensing.delay_steps}"]
+        if sensing.range is not None:
+            lines.append(f"range_m = {sensing.range!r}")
+    return lines
 
 
 def _entry(table: str, name: str, notes: dict[str, str], body: list[str]) -> list[str]:

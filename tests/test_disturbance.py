@@ -173,3 +173,54 @@ def test_command_line_overrides(tmp_path):
                        (["--noise=-1,0"], "--noise"), (["--gusts", "1,2"], "--gusts"), (["--delay", "-1"], "--delay")):
         proc = run_cli("run", WORLDS / "training.toml", *args)
         assert proc.returncode == 2 and flag in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_disturbance_sections_round_trip_through_the_world_writer(write_world):
+    from fepf_pymunk.worldfile import format_world
+    text = world_text(ONE_UAV) + """
+[wind]
+velocity = [4.0, -1.5]
+turbulence = { sigma_mps = 1.7, length_m = 150.0 }
+drag_n_s_per_m = 0.8
+
+[wind.random_gusts]
+rate_per_s = 0.03
+amplitude_mps = 6.0
+length_m = 50.0
+
+[[wind.gust]]
+amplitude_mps = 9.0
+length_m = 40.0
+direction_deg = 30.0
+start_s = 12.0
+
+[sensing]
+position_noise_m = 0.4
+velocity_noise_mps = 0.1
+range_m = 60.0
+delay_steps = 2
+"""
+    world = load_world(write_world(text))
+    again = load_world(write_world(format_world(world), "again.toml"))
+    assert again.disturbance == world.disturbance and not world.disturbance.none
+    named = load_world(write_world(world_text(ONE_UAV) + '\n[wind]\nturbulence = "severe"\n', "n.toml"))
+    assert load_world(write_world(format_world(named), "n2.toml")).disturbance == named.disturbance
+
+
+def test_the_video_draws_the_air_and_gust_fronts(tmp_path):
+    """Pixels of the wind colour appear only in a flight with wind."""
+    pytest.importorskip("pygame")
+    from fepf_pymunk.render.frames import WIND
+    from fepf_pymunk.render.video import VideoSettings, render_snapshot
+    import pygame
+    world = load_world(WORLDS / "training.toml")
+    gust = Gust(amplitude=8.0, length=60.0, direction=(1.0, 0.0), start=0.0, speed=10.0)
+    pictures = []
+    for d in (Disturbance(), Disturbance(Wind(velocity=(6.0, 0.0), gusts=(gust,)))):
+        f = fly(world, make_controller("fepf1", world), max_time=12.0, disturbance=d)
+        out = tmp_path / f"{len(pictures)}.png"
+        render_snapshot(f, out, 10.0, VideoSettings(width=480, progress=False))
+        img = pygame.surfarray.array3d(pygame.image.load(str(out)))
+        pictures.append(int((np.abs(img.astype(int) - WIND).sum(axis=2) < 30).sum()))
+    calm, windy = pictures
+    assert calm == 0 and windy > 200

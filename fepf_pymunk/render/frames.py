@@ -26,6 +26,7 @@ HULL = (60, 64, 74)
 ELLIPSE = (200, 40, 160)
 TEXT = (30, 30, 30)
 CONTACT = (220, 20, 20)
+WIND = (40, 150, 170)      # the air velocity at each UAV, and gust fronts
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
            (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 TRAIL_SECONDS = 20.0      # [s] how much trail stays visible
@@ -180,6 +181,8 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
                                                                                                     colour(i)))
         surf.blit(label, (c[0] + 6, c[1] + 4))
 
+    _draw_air(scene, surf, t, k, pos, flying)
+
     for contact in f.contacts:
         if contact.time <= t < contact.time + CONTACT_FLASH_S:
             kc = min(f.sample_at(contact.time), last)
@@ -191,6 +194,31 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
         _rule_panel(scene, surf, expl)
 
 
+def _active_gusts(flight, t: float) -> list:
+    """The gusts whose profile lies (partly) over the region at time ``t``."""
+    w, h = flight.world.size
+    span = math.hypot(w, h)
+    return [g for g in flight.gusts if 0.0 <= g.speed * (t - g.start) <= span + g.length]
+
+
+def _draw_air(scene: Scene, surf: pygame.Surface, t: float, k: int, pos, flying) -> None:
+    """The air velocity at each flying UAV (an arrow of ARROW_SECONDS of drift, in WIND's
+    colour) and the peak line of every gust crossing the region."""
+    f, vp = scene.flight, scene.viewport
+    if f.air_velocity is not None:
+        for i in np.flatnonzero(flying):
+            c = vp.to_px(pos[i])
+            pygame.draw.line(surf, WIND, c, vp.to_px(pos[i] + f.air_velocity[k, i] * ARROW_SECONDS), 1)
+    w, h = f.world.size
+    for g in _active_gusts(f, t):
+        d = np.asarray(g.direction)
+        corners = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]) @ d
+        peak = corners.min() + g.speed * (t - g.start) - g.length / 2   # where the gust is at full amplitude
+        perp = np.array([-d[1], d[0]])
+        a, b = peak * d + 2 * math.hypot(w, h) * perp, peak * d - 2 * math.hypot(w, h) * perp
+        pygame.draw.line(surf, WIND, vp.to_px(a), vp.to_px(b), 2)
+
+
 def _hud(scene: Scene, surf: pygame.Surface, t: float, k: int) -> None:
     f = scene.flight
     contacts = sum(1 for c in f.contacts if c.time <= t)
@@ -200,6 +228,12 @@ def _hud(scene: Scene, surf: pygame.Surface, t: float, k: int) -> None:
     lines = [f"{f.world.name} | {f.controller} | t = {t:6.2f} s",
              f"arrived {arrived}/{len(f.world.uavs)}   contacts {contacts}   tau = {f.threshold:.1f} m",
              "min separation so far " + (f"{sep:.2f} m" if np.isfinite(sep) else "-")]
+    if f.air_velocity is not None:
+        speeds = np.hypot(f.air_velocity[k, :, 0], f.air_velocity[k, :, 1])[f.active[k]]
+        gusts = len(_active_gusts(f, t))
+        lines.append(f"air at the UAVs {speeds.mean() if len(speeds) else 0.0:.1f} m/s mean, "
+                     f"{speeds.max() if len(speeds) else 0.0:.1f} max" + (f"; {gusts} gust{'s' * (gusts > 1)} crossing"
+                                                                          if gusts else ""))
     y = 4
     for line in lines:
         img = font.render(line, True, TEXT)
