@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk import atomic
-from fepf_pymunk.compare import CSV_METRICS, case_path, case_seed, write_cases
+from fepf_pymunk.compare import CSV_METRICS, case_path, case_seed, read_rows, write_cases
 from fepf_pymunk.disturbance import LEVELS
 from fepf_pymunk.metrics import METRIC
 from fepf_pymunk.progress import Progress
@@ -40,21 +40,6 @@ def fly_level(task: tuple) -> dict:
     s = summarize(fly(world, make_controller(controller, world), seed=s_case, disturbance=LEVELS[level]))
     return {"level": level, "controller": controller, "uavs": uavs, "case": case, "seed": s_case,
             **{name: s[name] for name in CSV_METRICS}, "wall_seconds": round(time.perf_counter() - t0, 3)}
-
-
-def read_rows(path: Path) -> list[dict]:
-    import csv
-    from fepf_pymunk.metrics import parse_cell
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        r["uavs"], r["case"], r["seed"] = int(r["uavs"]), int(r["case"]), int(r["seed"])
-        for name in CSV_METRICS:
-            r[name] = parse_cell(name, r[name])
-        r["wall_seconds"] = float(r["wall_seconds"])
-    return rows
 
 
 def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: list[str]) -> None:
