@@ -120,7 +120,7 @@ def with_disturbance(world, args, source: str):
             if not (0 <= sigma <= 100 and length > 0):
                 raise InputError(source, "--turbulence", f"needs 0 <= SIGMA <= 100 m/s and LENGTH > 0 m, got "
                                                          f"{args.turbulence}")
-            turb = d.Turbulence(sigma, length)
+            turb = d.Turbulence(sigma + 0.0, length)  # -0.0 is 0
         wind = replace(wind, turbulence=turb)
     if args.gusts is not None:
         v = _floats(args.gusts, (1, 3), source, "--gusts", "RATE or RATE,AMPLITUDE,LENGTH")

@@ -279,7 +279,8 @@ def parse_turbulence(t, key: str = "turbulence") -> Turbulence | None:
             raise t.error(key, f"must be one of {', '.join(W20_KNOTS)} or {{ sigma_mps, length_m }}, got {value!r}")
         return Turbulence.named(value)
     sub = t.table(key)
-    turb = Turbulence(sub.number("sigma_mps", minimum=0.0, maximum=100.0), sub.number("length_m", positive=True))
+    # + 0.0: a -0.0 intensity is 0 (numpy refuses a negative-signed scale)
+    turb = Turbulence(sub.number("sigma_mps", minimum=0.0, maximum=100.0) + 0.0, sub.number("length_m", positive=True))
     sub.finish()
     return turb
 

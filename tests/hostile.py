@@ -58,7 +58,12 @@ THREE_SHAPES = {
                                           [120.0, 75.0], [135.0, 75.0], [135.0, 65.0], [120.0, 65.0]]},
                  {"name": "cloud", "points": [[90.0, 110.0], [98.0, 112.0], [95.0, 120.0], [92.0, 115.0]]}],
 }
-BASES = (HEAD_ON, THREE_SHAPES)
+WINDY = {**HEAD_ON,
+         "wind": {"velocity": [4.0, 1.0], "turbulence": {"sigma_mps": 1.5, "length_m": 150.0}, "drag_n_s_per_m": 0.5,
+                  "gust": [{"amplitude_mps": 6.0, "length_m": 40.0, "direction_deg": 90.0, "start_s": 3.0}],
+                  "random_gusts": {"rate_per_s": 0.05, "amplitude_mps": 5.0, "length_m": 50.0}},
+         "sensing": {"position_noise_m": 0.3, "velocity_noise_mps": 0.2, "range_m": 40.0, "delay_steps": 2}}
+BASES = (HEAD_ON, THREE_SHAPES, WINDY)
 
 HOSTILE_NUMBERS = (0, 0.0, -0.0, -1, -1e-9, 1e-300, 1e-12, 1e-6, 1e-3, 0.5, 7, 1e3, 1e6, 1e9, 1e12, 1e200,
                    1e308, -1e308, 9223372036854775807, -9223372036854775808, math.nan, math.inf, -math.inf)
@@ -328,6 +333,11 @@ def run_command(draw) -> Example:
         ex.outputs.append(target)
     if draw(st.integers(0, 6)) == 0:
         ex.argv += ["--zoom", draw(st.sampled_from(HOSTILE_FLOATS))]
+    if draw(st.integers(0, 4)) == 0:  # the disturbance overrides
+        flag = draw(st.sampled_from(("--wind", "--turbulence", "--gusts", "--noise", "--sensing-range", "--delay")))
+        value = draw(st.sampled_from(("5,0", "1e9,0", "nan,0", "x", "", "light", "severe", "2,100", "0,-1", "0.02",
+                                      "0.02,8,60", "11", "1,2", "inf", "-3", "3", "0.3,0.2")))
+        ex.argv += [f"{flag}={value}"]
     ex.argv.append("--quiet")
     return ex
 
