@@ -123,6 +123,7 @@ class Disturbance:
 
     wind: Wind = field(default_factory=Wind)
     sensing: Sensing = field(default_factory=Sensing)
+    seed: int | None = None  # the draws' seed when the flight is given none (tuning.ga --noise-seeds); else 0
 
     @property
     def none(self) -> bool:

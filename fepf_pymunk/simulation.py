@@ -274,7 +274,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     weather = world.disturbance if disturbance is None else disturbance
     wind_model = sensors = None
     if not weather.none:  # a calm, perfectly sensed flight draws nothing and runs exactly as before
-        rng_air, rng_sensors = streams(seed)
+        rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
         if not weather.wind.calm:
             wind_model = Air(weather.wind, world.size, world.dt, n, rng_air, limit)
         if not weather.sensing.perfect:

@@ -216,3 +216,28 @@ def test_elitism_keeps_the_best_at_small_populations():
     assert GASettings(population=4, elitism=0.2).elite == 1
     assert GASettings(population=16, elitism=0.2).elite == 3
     assert GASettings(population=4, elitism=0.0).elite == 0
+
+
+def test_training_under_a_disturbance(tmp_path):
+    """--disturbance LEVEL --noise-seeds K: every training world K times with seeds 1..K;
+    the same result with one worker and two; the run's identity and provenance say so."""
+    outs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"windy{workers}.toml"
+        proc = subprocess.run(ga_command(out, "--generations", "2", "--disturbance", "severe", "--noise-seeds", "2",
+                                         "--workers", workers), cwd=ROOT, capture_output=True, text=True, timeout=600,
+                              env=dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg"))
+        assert proc.returncode == 0, proc.stderr
+        outs.append(load_params(out))
+    a, b = outs
+    assert np.array_equal(a.genome, b.genome) and a.provenance["best_fitness"] == b.provenance["best_fitness"]
+    assert a.provenance["disturbance"] == "severe" and a.provenance["noise_seeds"] == 2
+    from fepf_pymunk.world import load_world
+    from tuning.ga import disturbed
+    import argparse
+    worlds = disturbed([load_world(TINY)], argparse.Namespace(disturbance="severe", noise_seeds=3, out="x"))
+    assert [w.disturbance.seed for w in worlds] == [1, 2, 3] and len({w.name for w in worlds}) == 3
+    for extra, field in ((["--disturbance", "gale"], "--disturbance"), (["--noise-seeds", "3"], "--noise-seeds")):
+        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr

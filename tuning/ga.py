@@ -334,11 +334,35 @@ def _parser() -> argparse.ArgumentParser:
     for name in asdict(dp):
         p.add_argument(f"--penalty-{name.replace('_', '-')}", type=float, default=getattr(dp, name),
                        help=f"penalty per event in bounds B (default {getattr(dp, name)})")
+    p.add_argument("--disturbance", metavar="LEVEL",
+                   help="train under a named disturbance level (docs/robustness.md): every training world is flown "
+                        "with --noise-seeds different draws of it")
+    p.add_argument("--noise-seeds", type=int, default=1, metavar="K",
+                   help="with --disturbance: disturbance seeds per training world (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
 DESIGN_TIME_WEIGHT = {"paper": 0.0, "safe": 1.0}
+
+
+def disturbed(worlds: list, args) -> list:
+    """--disturbance LEVEL --noise-seeds K: each world K times, at that level, with the
+    disturbance seeds 1..K (the same draws for every genome: a fair tournament)."""
+    from dataclasses import replace
+
+    from fepf_pymunk.disturbance import LEVELS
+    if args.disturbance is None:
+        if args.noise_seeds != 1:
+            raise InputError(args.out, "--noise-seeds", "draws of a disturbance: give --disturbance LEVEL too")
+        return worlds
+    if args.disturbance not in LEVELS:
+        raise InputError(args.out, "--disturbance", f"levels are {', '.join(LEVELS)}, got {args.disturbance!r}")
+    if not 1 <= args.noise_seeds <= 1000:
+        raise InputError(args.out, "--noise-seeds", f"must be 1 to 1000, got {args.noise_seeds}")
+    level = LEVELS[args.disturbance]
+    return [replace(w, name=f"{w.name}@{args.disturbance}#{k}", disturbance=replace(level, seed=k))
+            for w in worlds for k in range(1, args.noise_seeds + 1)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -350,8 +374,8 @@ def _main(args) -> int:
     out = Path(args.out)
     if out.suffix != ".toml":
         raise InputError(args.out, "--out", "the parameter file must be named *.toml")
-    worlds = [load_world(w) for w in args.world]
-    validation = [load_world(w) for w in args.validate]
+    worlds = disturbed([load_world(w) for w in args.world], args)
+    validation = disturbed([load_world(w) for w in args.validate], args)
     unc = Uncertainty()
     try:
         threshold = args.threshold if args.threshold in ("tau1", "tau2") else float(args.threshold)
@@ -397,6 +421,8 @@ def _main(args) -> int:
                 "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
     if design != Design() or time_weight or args.validate:  # runs of the paper design keep their old identity
         identity.update({"design": asdict(design), "time_weight": time_weight, "validate": list(args.validate)})
+    if args.disturbance is not None:
+        identity.update({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds})
     videos = Videos(args.video, args.video_every) if args.video is not None else None
     try:
         mapper = make_map(args.workers, args.dask_scheduler)
@@ -423,6 +449,7 @@ def _main(args) -> int:
         "monotone_rules": design.monotone_rules,
         "goal_fade": design.goal_fade,
         "time_weight": time_weight,
+        **({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds} if args.disturbance else {}),
         "included": list(args.include),  # genomes put into generation 0
         "generations": state.generation + 1,
         "stopped": "stall" if state.stall >= settings.stall else "generations",
