@@ -179,59 +179,84 @@ class Air:
                 a = rng.uniform(0.0, 2 * math.pi)
                 gusts.append(Gust(g.amplitude, g.length, (math.cos(a), math.sin(a)), t, g.speed))
         self.gusts = tuple(gusts)
-        self._dirs = np.array([g.direction for g in gusts], dtype=float).reshape(-1, 2)
-        self._offset = np.array([_upwind(d, size) for d in self._dirs])
-        self._g = np.array([[g.amplitude, g.length, g.start, g.speed] for g in gusts], dtype=float).reshape(-1, 4)
+        self._gusts = np.zeros((len(gusts), GUST_COLS))  # one row per gust: columns G_*
+        for k, gust in enumerate(gusts):
+            d = np.asarray(gust.direction, dtype=float)
+            self._gusts[k] = (gust.amplitude, gust.length, gust.start, gust.speed, d[0], d[1], _upwind(d, size))
+        turb = wind.turbulence
+        self._consts = np.array([dt, 0.0 if turb is None else turb.sigma, 1.0 if turb is None else turb.length,
+                                 float(turb is not None), MIN_AIRSPEED_MPS, *self.steady])
+        self._block = np.zeros((0, n_uavs, 2))  # the next steps' standard normals, drawn NOISE_BLOCK steps at a time
+        self._row = 0
 
     def gust_velocity(self, positions: np.ndarray, time: float) -> np.ndarray:
         """The gusts' air velocity at each position (N, 2) [m/s] at ``time`` [s]."""
         out = np.zeros((len(positions), 2))
         for m in range(len(positions)):
-            out[m, 0], out[m, 1] = gust_at(positions[m, 0], positions[m, 1], time, self._dirs, self._offset, self._g)
+            out[m, 0], out[m, 1] = gust_at(positions[m, 0], positions[m, 1], time, self._gusts)
         return out
 
     def velocity(self, positions: np.ndarray, velocities: np.ndarray, time: float) -> np.ndarray:
         """The air velocity at each UAV now (N, 2) [m/s]; advances the turbulence one step
-        (one compiled call for every UAV; the Generator draws the step's normals)."""
-        t = self.wind.turbulence
-        noise = self.rng.standard_normal(self.turb.shape) if t is not None else self.turb
+        (one compiled call for every UAV; the Generator's normals are drawn NOISE_BLOCK
+        steps at a time, the same stream as one draw a step)."""
+        if self.wind.turbulence is not None:
+            if self._row == len(self._block):
+                self._block, self._row = self.rng.standard_normal((NOISE_BLOCK,) + self.turb.shape), 0
+            noise = self._block[self._row]
+            self._row += 1
+        else:
+            noise = self.turb
         out = np.empty((len(positions), 2))
-        _air_step(positions, velocities, float(time), float(self.dt), self.steady, self._dirs, self._offset, self._g,
-                  self.turb, noise, 0.0 if t is None else t.sigma, 1.0 if t is None else t.length, t is not None,
-                  MIN_AIRSPEED_MPS, out)
+        _air_step(positions, velocities, float(time), self._consts, self._gusts, self.turb, noise, out)
         return out
 
 
+NOISE_BLOCK = 256  # control steps of normals drawn at once (a draw costs ~2 us whatever its size)
+G_AMPLITUDE, G_LENGTH, G_START, G_SPEED, G_DX, G_DY, G_OFFSET = range(7)  # a gust's row
+GUST_COLS = 7
+A_DT, A_SIGMA, A_LENGTH, A_TURBULENT, A_MIN_SPEED, A_STEADY_X, A_STEADY_Y = range(7)  # the air's constants
+
+
 @njit(cache=True, _nrt=False)
-def gust_at(x, y, time, dirs, offset, g):
+def gust_at(x, y, time, gusts):
     """The air velocity of every gust at (x, y) at ``time``: each front's 1-cosine profile
-    (``Gust``), along its direction; gust rows are amplitude, length, start, speed."""
+    (``Gust``), along its direction."""
     vx = vy = 0.0
-    for k in range(g.shape[0]):
-        xi = g[k, 3] * (time - g[k, 2]) - (x * dirs[k, 0] + y * dirs[k, 1] - offset[k])
-        if 0.0 <= xi <= g[k, 1]:
-            mag = 0.5 * g[k, 0] * (1.0 - math.cos(2.0 * math.pi * xi / g[k, 1]))
-            vx += mag * dirs[k, 0]
-            vy += mag * dirs[k, 1]
+    for k in range(gusts.shape[0]):
+        xi = gusts[k, G_SPEED] * (time - gusts[k, G_START]) - (x * gusts[k, G_DX] + y * gusts[k, G_DY]
+                                                               - gusts[k, G_OFFSET])
+        if 0.0 <= xi <= gusts[k, G_LENGTH]:
+            mag = 0.5 * gusts[k, G_AMPLITUDE] * (1.0 - math.cos(2.0 * math.pi * xi / gusts[k, G_LENGTH]))
+            vx += mag * gusts[k, G_DX]
+            vy += mag * gusts[k, G_DY]
     return vx, vy
 
 
 @njit(cache=True, _nrt=False)
-def _air_step(pos, vel, time, dt, steady, dirs, offset, g, turb, noise, sigma, length, turbulent, min_speed, out):
+def _air_step(pos, vel, time, c, gusts, turb, noise, out):
     """Steady wind + gusts + the turbulence state into ``out``, then the turbulence one
     step on: u <- a u + sigma sqrt(1 - a^2) n, a = exp(-V dt / L), V the UAV's speed (at
-    least ``min_speed``)."""
+    least the minimum)."""
     for i in range(pos.shape[0]):
-        gx, gy = gust_at(pos[i, 0], pos[i, 1], time, dirs, offset, g)
-        out[i, 0], out[i, 1] = steady[0] + gx, steady[1] + gy
-        if turbulent:
+        gx, gy = gust_at(pos[i, 0], pos[i, 1], time, gusts)
+        out[i, 0], out[i, 1] = c[A_STEADY_X] + gx, c[A_STEADY_Y] + gy
+        if c[A_TURBULENT] == 1.0:
             out[i, 0] += turb[i, 0]
             out[i, 1] += turb[i, 1]
-            v = max(math.hypot(vel[i, 0], vel[i, 1]), min_speed)
-            a = math.exp(-v * dt / length)
-            b = sigma * math.sqrt(1.0 - a * a)
+            v = max(math.hypot(vel[i, 0], vel[i, 1]), c[A_MIN_SPEED])
+            a = math.exp(-v * c[A_DT] / c[A_LENGTH])
+            b = c[A_SIGMA] * math.sqrt(1.0 - a * a)
             turb[i, 0] = a * turb[i, 0] + b * noise[i, 0]
             turb[i, 1] = a * turb[i, 1] + b * noise[i, 1]
+
+
+@njit(cache=True, _nrt=False)
+def add_drag(forces, wind, vel, drag, out):
+    """out = forces + drag (wind - vel), row by row (what numpy's expression gives)."""
+    for i in range(forces.shape[0]):
+        out[i, 0] = forces[i, 0] + drag * (wind[i, 0] - vel[i, 0])
+        out[i, 1] = forces[i, 1] + drag * (wind[i, 1] - vel[i, 1])
 
 
 class Sensors:
@@ -241,6 +266,9 @@ class Sensors:
     def __init__(self, sensing: Sensing, rng: np.random.Generator):
         self.sensing, self.rng = sensing, rng
         self.history: list[tuple[np.ndarray, np.ndarray]] = []
+        self.draws = int(bool(sensing.position_noise)) + int(bool(sensing.velocity_noise))  # arrays a step
+        self._block = np.zeros((0,))
+        self._row = 0
 
     def observe(self, obs):
         s = self.sensing
@@ -250,12 +278,31 @@ class Sensors:
             if len(self.history) > s.delay_steps + 1:
                 self.history.pop(0)
             pos, vel = self.history[0]   # the oldest kept: delay_steps old once the flight has run that long
-        if s.position_noise:
-            pos = pos + self.rng.normal(0.0, s.position_noise, pos.shape)
-        if s.velocity_noise:
-            vel = vel + self.rng.normal(0.0, s.velocity_noise, vel.shape)
+        if self.draws:  # the normals of NOISE_BLOCK steps at once: the stream of one draw per array a step
+            if self._row == len(self._block):
+                self._block, self._row = self.rng.standard_normal((NOISE_BLOCK, self.draws) + pos.shape), 0
+            z = self._block[self._row]
+            self._row += 1
+            out = np.empty((2,) + pos.shape)
+            _noisy(pos, vel, z, s.position_noise, s.velocity_noise, out)
+            pos, vel = out[0], out[1]
         return obs._replace(positions=pos, velocities=vel,
                             sensing_range=math.inf if s.range is None else float(s.range))
+
+
+@njit(cache=True, _nrt=False)
+def _noisy(pos, vel, z, sp, sv, out):
+    """pos + (0 + sp z) and vel + (0 + sv z) as numpy's normal(0, s) would add them; the
+    rows of ``z`` are the position draw, then the velocity draw (the non-zero ones only)."""
+    r = 0
+    for which in range(2):
+        s = sp if which == 0 else sv
+        src = pos if which == 0 else vel
+        for i in range(src.shape[0]):
+            for j in range(2):
+                out[which, i, j] = src[i, j] + (0.0 + s * z[r, i, j]) if s != 0.0 else src[i, j]
+        if s != 0.0:
+            r += 1
 
 
 def streams(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:

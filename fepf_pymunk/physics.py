@@ -432,7 +432,10 @@ class AirSpace:
         velocity at the period's start, is held with the forces (and under the same speed
         limit)."""
         if wind is not None:
-            forces = forces + drag * (wind - self.velocities)
+            from fepf_pymunk.disturbance import add_drag
+            pushed = np.empty_like(forces)
+            add_drag(np.ascontiguousarray(forces, dtype=float), wind, self.velocities, float(drag), pushed)
+            forces = pushed
         if free is None or self.speed_cap == "callback":
             free = self._none
         free = free & self.active

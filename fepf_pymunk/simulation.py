@@ -215,8 +215,6 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     air = engine_for(controller, world)
     n = len(world.uavs)
     fleet = Fleet.of(world, UAV_MASS_KG)
-    speeds, goals = fleet.speeds, fleet.goals
-    w, h = (float(v) for v in world.size)
     limit = world.max_time if max_time is None else max_time
     max_steps = int(math.ceil(limit / world.dt - 1e-9))
     k = int(record_every)
@@ -247,20 +245,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     meter = SeparationMeter(world, threshold, max_steps + 1, reach=air.reach, reading=threshold_reading)
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
-    book = np.zeros(6 * n + 6)   # after_step's packed arrays, viewed here by name
-    goals_b, path, closest, last_progress, speeds_b = (book[:2 * n].reshape(n, 2), book[2 * n:3 * n],
-                                                       book[3 * n:4 * n], book[4 * n:5 * n], book[5 * n:6 * n])
-    goals_b[:], speeds_b[:] = goals, speeds
-    closest[:] = np.hypot(air.positions[:, 0] - goals[:, 0], air.positions[:, 1] - goals[:, 1])  # best so far [m]
-    # last_progress: when each UAV last beat it by PROGRESS_M [s], from 0
-    book[6 * n + B_TOLERANCE] = world.goal_tolerance
-    book[6 * n + B_WIDTH], book[6 * n + B_HEIGHT] = w, h
-    book[6 * n + B_PROGRESS] = PROGRESS_M
-    book[6 * n + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
-    book[6 * n + B_LIMIT] = limit
-    flags = np.zeros((2, n), dtype=np.int64)
+    book, path, flags = _book(world, fleet, air.positions, give_up_after, limit)
     events = flags[0]
-    flags[1] = 1  # every UAV starts inside the region
     exits: list[RegionExit] = []
     meter_f, meter_i, free = meter.floats, meter.ints, meter.free
 
@@ -272,13 +258,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     bar = None
     show_after = clock() + PROGRESS_AFTER_S if progress and sys.stderr.isatty() else math.inf
     weather = world.disturbance if disturbance is None else disturbance
-    wind_model = sensors = None
-    if not weather.none:  # a calm, perfectly sensed flight draws nothing and runs exactly as before
-        rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
-        if not weather.wind.calm:
-            wind_model = Air(weather.wind, world.size, world.dt, n, rng_air, limit)
-        if not weather.sensing.perfect:
-            sensors = Sensors(weather.sensing, rng_sensors)
+    wind_model, sensors = _weather(world, weather, seed, limit)
     drag = weather.wind.drag
     air_log = np.zeros((rows, n, 2)) if wind_model is not None else None   # lazy zeros, like the states
     seen_log = np.zeros((rows, n, 2)) if sensors is not None else None
@@ -361,6 +341,41 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   seen_positions=None if seen_log is None else seen_log[:n_recorded],
                   ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),
                   decisions=decisions)
+
+
+def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: float | None, limit: float):
+    """after_step's packed arrays: goals (N, 2), path, closest, last progress and speeds
+    (N each), then the B_* scalars; and the (2, N) event and in-region flags. Returns the
+    book, its path view and the flags."""
+    n = len(fleet.radii)
+    book = np.zeros(6 * n + 6)
+    goals = fleet.goals
+    book[:2 * n].reshape(n, 2)[:] = goals
+    book[5 * n:6 * n] = fleet.speeds
+    # closest: the best distance to the goal so far [m]; last progress (from 0): when each
+    # UAV last beat it by PROGRESS_M [s]
+    book[3 * n:4 * n] = np.hypot(start[:, 0] - goals[:, 0], start[:, 1] - goals[:, 1])
+    w, h = (float(v) for v in world.size)
+    book[6 * n + B_TOLERANCE] = world.goal_tolerance
+    book[6 * n + B_WIDTH], book[6 * n + B_HEIGHT] = w, h
+    book[6 * n + B_PROGRESS] = PROGRESS_M
+    book[6 * n + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
+    book[6 * n + B_LIMIT] = limit
+    flags = np.zeros((2, n), dtype=np.int64)
+    flags[1] = 1  # every UAV starts inside the region
+    return book, book[2 * n:3 * n], flags
+
+
+def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):
+    """The flight's air model and sensors (None, None: calm and perfectly sensed, which
+    draws nothing and flies exactly as before disturbances existed)."""
+    if weather.none:
+        return None, None
+    rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
+    wind_model = None if weather.wind.calm else Air(weather.wind, world.size, world.dt, len(world.uavs), rng_air,
+                                                    limit)
+    sensors = None if weather.sensing.perfect else Sensors(weather.sensing, rng_sensors)
+    return wind_model, sensors
 
 
 def _watch_step(controller, obs: Observation, step: int, record_every: int, watch, decisions: dict) -> bool:
