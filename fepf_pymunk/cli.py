@@ -128,6 +128,10 @@ def with_disturbance(world, args, source: str):
         if not (0 <= rate <= 10 and 0 <= amp <= 100 and length > 0):
             raise InputError(source, "--gusts", f"needs 0 <= RATE <= 10 /s, 0 <= AMPLITUDE <= 100 m/s, LENGTH > 0 m, "
                                                 f"got {args.gusts}")
+        if rate * world.max_time > d.MAX_RANDOM_GUSTS:
+            raise InputError(source, "--gusts", f"{rate:g} /s over max_time = {world.max_time:g} s expects "
+                                                f"{rate * world.max_time:,.0f} gusts, more than the "
+                                                f"{d.MAX_RANDOM_GUSTS:,} allowed")
         wind = replace(wind, random_gusts=d.RandomGusts(rate, amp, length))
     if args.noise is not None:
         pos, vel = _floats(args.noise, (2,), source, "--noise", "POS,VEL standard deviations in m and m/s")
@@ -142,6 +146,7 @@ def with_disturbance(world, args, source: str):
         if not 0 <= args.delay <= 1000:
             raise InputError(source, "--delay", f"must be 0 to 1000 control steps, got {args.delay}")
         sensing = replace(sensing, delay_steps=args.delay)
+    d.check_wind(wind, world.dt, world.max_time, world.source)  # the file's drag, now that the air moves
     return replace(world, disturbance=d.Disturbance(wind, sensing))
 
 

@@ -4,8 +4,11 @@ The air moves: a steady wind, Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797, th
 low-altitude form) and discrete "1-cosine" gusts add up to an air velocity at each UAV,
 and the air pulls each UAV toward it with a linear drag force F = k (w - v) (``drag``,
 [N s/m]; a UAV of mass m left alone drifts to the wind's speed with time constant m / k).
-The loop adds this force to the controller's, for every UAV at once, once per control
-step, inside the same speed limits.
+The engine adds this force to the controller's, for every UAV at once, once per control
+step, inside the same speed limits. The autopilot cancels the still-air part of it, the
+drag of its own motion (+k v, from the velocity it observes: ``base.autopilot_at``), as
+any trimmed multirotor does: what disturbs a flying UAV is the air's motion, k w, and a
+calm flight (no drag, no compensation) is exactly the flight before this model existed.
 
 The UAVs' knowledge is imperfect: each UAV's state estimate (position, velocity) carries
 Gaussian errors, redrawn every control step; cooperative UAVs broadcast their estimates,
@@ -21,7 +24,7 @@ same seed gives the same gusts and noise whatever else runs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -31,7 +34,9 @@ FOOT_M = 0.3048           # [m] one foot
 ALTITUDE_M = 50.0         # [m] flight altitude the turbulence scales are evaluated at (low-altitude form)
 DRAG_N_S_PER_M = 0.5      # [N s/m] default linear drag k: a 1 kg UAV drifts with the wind in m / k = 2 s
 GUST_SPEED_MPS = 10.0     # [m/s] default speed a gust front travels across the region
-MIN_AIRSPEED_MPS = 1.0    # [m/s] turbulence of a UAV slower than this decorrelates at this speed
+MIN_AIRSPEED_MPS = 1.0    # [m/s] turbulence of a UAV slower than this through the air decorrelates at this speed
+MAX_DRAG_STEP = 0.5       # k dt / m at most: the drag, held through a control period, stays a stable explicit step
+MAX_RANDOM_GUSTS = 10_000  # random gusts a flight may expect (rate x max_time)
 
 # MIL-HDBK-1797 low-altitude turbulence: the wind speed at 20 ft, per intensity
 W20_KNOTS = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
@@ -142,15 +147,6 @@ class Disturbance:
                 "drag_n_s_per_m": w.drag, "position_noise_m": s.position_noise, "velocity_noise_mps": s.velocity_noise,
                 "sensing_range_m": s.range, "delay_steps": s.delay_steps}
 
-    def with_overrides(self, **changes) -> "Disturbance":
-        """A copy with wind / sensing fields replaced (``wind_velocity=``, ``turbulence=``,
-        ``random_gusts=``, ``position_noise=``, ``velocity_noise=``...)."""
-        wind, sensing = self.wind, self.sensing
-        w = {k[5:] if k.startswith("wind_") else k: v for k, v in changes.items()
-             if k in ("wind_velocity", "turbulence", "random_gusts", "gusts", "drag")}
-        s = {k: v for k, v in changes.items() if k in ("position_noise", "velocity_noise", "range", "delay_steps")}
-        return Disturbance(replace(wind, **w), replace(sensing, **s))
-
 
 def _upwind(direction: np.ndarray, size) -> float:
     """The smallest projection of the region's corners on ``direction``: where fronts enter."""
@@ -162,7 +158,8 @@ def _upwind(direction: np.ndarray, size) -> float:
 class Air:
     """The air of one flight: the wind velocity at every UAV, one call per control step."""
 
-    def __init__(self, wind: Wind, size, dt: float, n_uavs: int, rng: np.random.Generator, max_time: float):
+    def __init__(self, wind: Wind, size, dt: float, n_uavs: int, rng: np.random.Generator, max_time: float,
+                 gust_rng: np.random.Generator | None = None):
         self.wind, self.dt, self.rng = wind, dt, rng
         self.steady = np.asarray(wind.velocity, dtype=float)
         self.turb = np.zeros((n_uavs, 2))
@@ -171,12 +168,13 @@ class Air:
         gusts = list(wind.gusts)
         if wind.random_gusts is not None:  # the whole flight's random gusts, drawn up front
             g = wind.random_gusts
+            draw = rng if gust_rng is None else gust_rng
             t = 0.0
-            while g.rate > 0:
-                t += rng.exponential(1.0 / g.rate)
+            while g.rate > 0 and len(gusts) < MAX_RANDOM_GUSTS:
+                t += draw.exponential(1.0 / g.rate)
                 if t > max_time:
                     break
-                a = rng.uniform(0.0, 2 * math.pi)
+                a = draw.uniform(0.0, 2 * math.pi)
                 gusts.append(Gust(g.amplitude, g.length, (math.cos(a), math.sin(a)), t, g.speed))
         self.gusts = tuple(gusts)
         self._gusts = np.zeros((len(gusts), GUST_COLS))  # one row per gust: columns G_*
@@ -236,15 +234,15 @@ def gust_at(x, y, time, gusts):
 @njit(cache=True, _nrt=False)
 def _air_step(pos, vel, time, c, gusts, turb, noise, out):
     """Steady wind + gusts + the turbulence state into ``out``, then the turbulence one
-    step on: u <- a u + sigma sqrt(1 - a^2) n, a = exp(-V dt / L), V the UAV's speed (at
-    least the minimum)."""
+    step on: u <- a u + sigma sqrt(1 - a^2) n, a = exp(-V dt / L), V the UAV's speed
+    through the mean wind (at least the minimum): frozen turbulence carried by the wind."""
     for i in range(pos.shape[0]):
         gx, gy = gust_at(pos[i, 0], pos[i, 1], time, gusts)
         out[i, 0], out[i, 1] = c[A_STEADY_X] + gx, c[A_STEADY_Y] + gy
         if c[A_TURBULENT] == 1.0:
             out[i, 0] += turb[i, 0]
             out[i, 1] += turb[i, 1]
-            v = max(math.hypot(vel[i, 0], vel[i, 1]), c[A_MIN_SPEED])
+            v = max(math.hypot(vel[i, 0] - c[A_STEADY_X], vel[i, 1] - c[A_STEADY_Y]), c[A_MIN_SPEED])  # through the air
             a = math.exp(-v * c[A_DT] / c[A_LENGTH])
             b = c[A_SIGMA] * math.sqrt(1.0 - a * a)
             turb[i, 0] = a * turb[i, 0] + b * noise[i, 0]
@@ -305,10 +303,12 @@ def _noisy(pos, vel, z, sp, sv, out):
             r += 1
 
 
-def streams(seed: int | None) -> tuple[np.random.Generator, np.random.Generator]:
-    """The air's and the sensors' generators of a run (seed None: 0)."""
-    air, sensors = np.random.SeedSequence(0 if seed is None else int(seed)).spawn(2)
-    return np.random.default_rng(air), np.random.default_rng(sensors)
+def streams(seed: int | None) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """The random gusts', the turbulence's and the sensors' generators of a run (seed
+    None: 0): separate streams, so how many gusts a flight's length draws never moves the
+    turbulence or the noise."""
+    gusts, turbulence, sensors = np.random.SeedSequence(0 if seed is None else int(seed)).spawn(3)
+    return np.random.default_rng(gusts), np.random.default_rng(turbulence), np.random.default_rng(sensors)
 
 
 # ---------------------------------------------------------------- world-file sections
@@ -369,9 +369,26 @@ def parse_sensing(t) -> Sensing:
     return s
 
 
-def parse_disturbance(top) -> Disturbance:
+def check_wind(wind: Wind, dt: float, max_time: float, source: str, field_prefix: str = "wind") -> None:
+    """What a wind may ask of a flight: a drag the explicit control period integrates
+    stably (k dt / m <= MAX_DRAG_STEP) and at most MAX_RANDOM_GUSTS expected random gusts."""
+    from fepf_pymunk.errors import InputError
+    from fepf_pymunk.physics import UAV_MASS_KG
+    if not wind.calm and wind.drag * dt / UAV_MASS_KG > MAX_DRAG_STEP:
+        raise InputError(source, f"{field_prefix}.drag_n_s_per_m",
+                         f"at most {MAX_DRAG_STEP * UAV_MASS_KG / dt:g} N s/m with dt = {dt:g} s (k dt / m <= "
+                         f"{MAX_DRAG_STEP:g}, a stable step), got {wind.drag:g}")
+    r = wind.random_gusts
+    if r is not None and r.rate * max_time > MAX_RANDOM_GUSTS:
+        raise InputError(source, f"{field_prefix}.random_gusts.rate_per_s",
+                         f"{r.rate:g} /s over max_time = {max_time:g} s expects {r.rate * max_time:,.0f} gusts, more "
+                         f"than the {MAX_RANDOM_GUSTS:,} allowed")
+
+
+def parse_disturbance(top, dt: float, max_time: float) -> Disturbance:
     wind = parse_wind(top.table("wind")) if top.has("wind") else Wind()
     sensing = parse_sensing(top.table("sensing")) if top.has("sensing") else Sensing()
+    check_wind(wind, dt, max_time, top.path)
     return Disturbance(wind, sensing)
 
 

@@ -98,7 +98,8 @@ class Flight:
         return float(self.times[-1])
 
     def observation(self, k: int) -> Observation:
-        """What every UAV knew at recorded state ``k`` (the loop's observation then)."""
+        """The true state at recorded state ``k`` as an observation (before any sensing
+        noise, delay or range: what the UAVs saw is ``seen_positions``)."""
         return Fleet.of(self.world, UAV_MASS_KG).observe(float(self.times[k]), self.positions[k], self.velocities[k],
                                                          self.active[k])
 
@@ -260,6 +261,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     weather = world.disturbance if disturbance is None else disturbance
     wind_model, sensors = _weather(world, weather, seed, limit)
     drag = weather.wind.drag
+    if wind_model is not None:  # the autopilot cancels the still-air part of the drag (disturbance.py)
+        fleet = fleet._replace(drag=drag)
     air_log = np.zeros((rows, n, 2)) if wind_model is not None else None   # lazy zeros, like the states
     seen_log = np.zeros((rows, n, 2)) if sensors is not None else None
     watched = watch is not None and isinstance(controller, Explaining)
@@ -371,9 +374,9 @@ def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: fl
     draws nothing and flies exactly as before disturbances existed)."""
     if weather.none:
         return None, None
-    rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
+    rng_gusts, rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
     wind_model = None if weather.wind.calm else Air(weather.wind, world.size, world.dt, len(world.uavs), rng_air,
-                                                    limit)
+                                                    limit, rng_gusts)
     sensors = None if weather.sensing.perfect else Sensors(weather.sensing, rng_sensors)
     return wind_model, sensors
 

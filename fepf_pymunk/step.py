@@ -44,6 +44,7 @@ class Observation(NamedTuple):
     obstacles: "ObstacleSet"  # static geometry
     size: tuple[float, float]  # region width, height [m]
     sensing_range: float = math.inf  # [m] other UAVs farther than this (centre to centre) are not seen
+    drag: float = 0.0        # [N s/m] the air's drag on each UAV, whose still-air part the autopilot cancels
 
 
 class Fleet(NamedTuple):
@@ -58,6 +59,7 @@ class Fleet(NamedTuple):
     goals: np.ndarray        # (N, 2) [m]
     obstacles: "ObstacleSet"
     size: tuple[float, float]  # [m]
+    drag: float = 0.0          # [N s/m] (disturbance.Wind.drag when the air moves, else 0)
 
     @classmethod
     def of(cls, world: "WorldSpec", mass: float) -> "Fleet":
@@ -69,7 +71,7 @@ class Fleet(NamedTuple):
     def observe(self, time: float, positions: np.ndarray, velocities: np.ndarray, active: np.ndarray) -> Observation:
         """The observation at ``time`` [s] of UAVs at these positions [m] and velocities [m/s]."""
         return Observation(time, self.dt, positions, velocities, self.radii, self.speeds, self.masses, self.goals,
-                           active, self.obstacles, self.size)
+                           active, self.obstacles, self.size, math.inf, self.drag)
 
 
 @dataclass(frozen=True)

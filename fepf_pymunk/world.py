@@ -93,7 +93,7 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
         raise InputError(source, "uav", "at least one [[uav]] is required")
 
     obstacles = [_parse_obstacle(t, i) for i, t in enumerate(top.tables("obstacle"))]
-    disturbance = parse_disturbance(top)
+    disturbance = parse_disturbance(top, dt, max_time)
     top.finish()
 
     world = WorldSpec(name=name, size=size, dt=dt, max_time=max_time, goal_tolerance=tol,

@@ -233,8 +233,10 @@ def test_desired_velocity_and_autopilot_by_hand():
     assert desired_velocity_at(3.0, 4.0, 10.0) == pytest.approx((6.0, 8.0))      # saturates at full speed
     assert desired_velocity_at(0.0, 0.0, 10.0) == (0.0, 0.0)
     # below the thrust limit: m (v_d - v) / T
-    assert autopilot_at(1.0, 0.0, 0.0, 0.0, 2.0, 0.2, 20.0) == pytest.approx((10.0, 0.0))
+    assert autopilot_at(1.0, 0.0, 0.0, 0.0, 2.0, 0.2, 20.0, 0.0) == pytest.approx((10.0, 0.0))
     # above it: the acceleration's norm is MAX_ACCEL, its direction kept
-    fx, fy = autopilot_at(30.0, 40.0, 0.0, 0.0, 1.5, RESPONSE_TIME_S, MAX_ACCEL)
+    fx, fy = autopilot_at(30.0, 40.0, 0.0, 0.0, 1.5, RESPONSE_TIME_S, MAX_ACCEL, 0.0)
     assert math.hypot(fx, fy) == pytest.approx(1.5 * MAX_ACCEL) and fx / fy == pytest.approx(0.75)
-    assert all(math.isnan(v) for v in autopilot_at(math.nan, 0.0, 0.0, 0.0, 1.0, 0.2, 20.0))
+    assert all(math.isnan(v) for v in autopilot_at(math.nan, 0.0, 0.0, 0.0, 1.0, 0.2, 20.0, 0.0))
+    # in moving air it also cancels the still-air drag of its own motion: + k v
+    assert autopilot_at(0.0, 0.0, 2.0, -1.0, 1.0, 0.2, 20.0, 0.5) == pytest.approx((-10.0 + 1.0, 5.0 - 0.5))

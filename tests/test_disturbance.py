@@ -119,8 +119,7 @@ def test_the_same_seed_gives_the_same_disturbed_flight():
     c = fly(world, make_controller("fepf2", world), seed=6, disturbance=d)
     assert a.positions.tobytes() == b.positions.tobytes() and a.gusts == b.gusts
     assert a.positions.tobytes() != c.positions.tobytes()
-    air_a, _ = streams(5)
-    assert air_a.random() == streams(5)[0].random()
+    assert streams(5)[1].random() == streams(5)[1].random() != streams(5)[0].random()
 
 
 def test_uavs_beyond_the_sensing_range_are_not_seen():
@@ -152,12 +151,20 @@ def test_uavs_beyond_the_sensing_range_are_not_seen():
     ("[sensing]\nposition_noise_m = -0.1", "sensing.position_noise_m"),
     ("[sensing]\ndelay_steps = 1.5", "sensing.delay_steps"),
     ("[sensing]\nrange_m = 0", "sensing.range_m"),
+    ("[wind]\nvelocity = [1.0, 0.0]\ndrag_n_s_per_m = 50.0", "wind.drag_n_s_per_m"),   # k dt / m = 2.5: unstable
 ])
 def test_bad_disturbance_sections_name_the_field(write_world, section, reason):
     path = write_world(world_text(ONE_UAV) + "\n" + section + "\n")
     with pytest.raises(InputError) as err:
         load_world(path)
     assert reason in str(err.value)
+
+
+def test_random_gusts_are_budgeted(write_world):
+    path = write_world(world_text(ONE_UAV, max_time=1500.0) + "\n[wind.random_gusts]\nrate_per_s = 9.0\n"
+                       "amplitude_mps = 1.0\nlength_m = 10.0\n")
+    with pytest.raises(InputError, match="wind.random_gusts.rate_per_s"):
+        load_world(path)
 
 
 def test_command_line_overrides(tmp_path):
@@ -224,3 +231,37 @@ def test_the_video_draws_the_air_and_gust_fronts(tmp_path):
         pictures.append(int((np.abs(img.astype(int) - WIND).sum(axis=2) < 30).sum()))
     calm, windy = pictures
     assert calm == 0 and windy > 200
+
+
+def test_the_autopilot_cancels_still_air_drag():
+    """In air that does not move (a turbulence of zero intensity is still a wind model),
+    the drag k (0 - v) and the autopilot's + k v cancel: the flight is the calm one to
+    rounding. The calm-to-windy comparison is then the air's motion alone."""
+    world = load_world(WORLDS / "training.toml")
+    still = Disturbance(Wind(turbulence=Turbulence(0.0, 100.0)))
+    for c in ("epf", "fepf1"):
+        calm = fly(world, make_controller(c, world), max_time=15.0)
+        windy = fly(world, make_controller(c, world), max_time=15.0, disturbance=still)
+        assert windy.air_velocity is not None and not windy.air_velocity.any()
+        assert np.allclose(calm.positions, windy.positions, atol=1e-6)
+
+
+def test_a_flights_length_never_moves_its_turbulence():
+    """Random gusts draw from their own stream: the same seed gives the same turbulence
+    whatever max_time (and so however many gusts) the flight allows."""
+    wind = Wind(turbulence=Turbulence.named("moderate"), random_gusts=__import__(
+        "fepf_pymunk.disturbance").disturbance.RandomGusts(0.2, 5.0, 50.0))
+    seqs = []
+    for max_time in (100.0, 300.0):
+        g, t, _ = streams(9)
+        air = Air(wind, (300.0, 300.0), 0.05, 3, t, max_time, g)
+        pos, vel = np.full((3, 2), -1e4), np.zeros((3, 2))   # far outside the region: no gust reaches it
+        seqs.append(np.array([air.velocity(pos, vel, s * 0.05) for s in range(50)]))
+    assert np.array_equal(seqs[0], seqs[1])
+
+
+def test_orca_in_a_tailwind_keeps_its_speed_limit():
+    world = load_world(WORLDS / "training.toml")
+    f = fly(world, make_controller("orca", world), max_time=20.0, disturbance=Disturbance(Wind(velocity=(15.0, 0.0))))
+    speeds = np.hypot(f.velocities[..., 0], f.velocities[..., 1])
+    assert (speeds <= np.array([u.speed for u in world.uavs]) + 1e-9).all()

@@ -68,7 +68,8 @@ class Fepf:
         # function returns cost more than this, measured in the 14-UAV flight loop
         n = len(obs.positions)
         out = np.empty((n, 2))
-        k.tables[k.sensing_slot] = obs.sensing_range
+        k.tables[k.sensing_slot] = obs.sensing_range      # the two constants a call sets
+        k.tables[k.sensing_slot + 1] = obs.drag
         fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
                     obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
         return out

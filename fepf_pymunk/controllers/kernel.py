@@ -47,7 +47,8 @@ C_GRID_X0, C_GRID_Y0, C_GRID_CELL, C_GRID_NX, C_GRID_NY, C_GRID_RADIUS = range(7
 C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing circles and grid lists begin
 C_GOAL_FADE = 16  # 1.0: fade static obstacles' pushes where the line to the goal keeps clear (fields.goal_fade)
 C_SENSING = 17    # [m] other UAVs beyond this centre distance are not seen (Observation.sensing_range)
-N_CONSTS = 18
+C_DRAG = 18       # [N s/m] the air's drag the autopilot cancels for its own motion (Observation.drag)
+N_CONSTS = 19
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -193,6 +194,7 @@ class KernelData:
         consts[[C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS]] = len(circles), kind.size, kind.size + len(start)
         consts[C_GOAL_FADE] = float(goal_fade)
         consts[C_SENSING] = math.inf
+        consts[C_DRAG] = 0.0
         params = np.vstack([pack_fuzzy(fis1, fis2), consts])
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
@@ -505,4 +507,4 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     for i in range(n):  # field -> desired velocity -> autopilot force (fields.field_to_force)
         vx, vy = desired_velocity_at(field[i, 0], field[i, 1], speeds[i])
         out[i, 0], out[i, 1] = autopilot_at(vx, vy, vel[i, 0], vel[i, 1], masses[i], consts[C_RESPONSE],
-                                            consts[C_MAX_ACCEL])
+                                            consts[C_MAX_ACCEL], consts[C_DRAG])

@@ -149,9 +149,10 @@ class OrcaSpace:
         """One ORCA step (``free`` is the pymunk airspace's hint; ORCA moves every agent).
 
         ``wind``: ORCA commands velocities, so the air acts through the autopilot that
-        would fly them: a UAV of mass m tracking velocity v_o with response time T against
-        the drag k (w - v) settles at v = v_o + beta (w - v_o), beta = k T / (m + k T)
-        (quasi-steady, ``wind_beta``); each agent then moves at that velocity this step."""
+        would fly them: a UAV of mass m tracking velocity v_o with response time T, which
+        cancels the still-air drag of its own motion, settles under the drag k (w - v) at
+        v = v_o + beta w, beta = k T / m (quasi-steady, ``wind_beta``); each agent then
+        moves at that velocity, capped at its speed limit, this step."""
         t_in = time.perf_counter()
         for i in np.flatnonzero(self.active):
             self.sim.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
@@ -167,7 +168,10 @@ class OrcaSpace:
         if wind is not None and before is not None:
             beta = wind_beta(drag)
             for i in np.flatnonzero(self.active):
-                v = self.velocities[i] + beta * (wind[i] - self.velocities[i])
+                v = self.velocities[i] + beta * wind[i]
+                speed = float(np.hypot(v[0], v[1]))
+                if speed > self.world.uavs[i].speed:  # the same speed limit as the pymunk airspace
+                    v = v * (self.world.uavs[i].speed / speed)
                 self.positions[i] = before[i] + v * dt
                 self.velocities[i] = v
                 self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
@@ -206,11 +210,12 @@ class OrcaSpace:
 
 
 def wind_beta(drag: float) -> float:
-    """The share of the air-relative velocity an ORCA agent's autopilot cannot reject:
-    k T / (m + k T) for drag k [N s/m], the autopilot's response time T and the UAV mass."""
+    """The share of the air's velocity an ORCA agent's autopilot cannot reject: k T / m for
+    drag k [N s/m], the autopilot's response time T and the UAV mass (its steady state
+    m (v_o - v) / T + k w = 0)."""
     from fepf_pymunk.controllers.base import RESPONSE_TIME_S
     from fepf_pymunk.physics import UAV_MASS_KG
-    return drag * RESPONSE_TIME_S / (UAV_MASS_KG + drag * RESPONSE_TIME_S)
+    return drag * RESPONSE_TIME_S / UAV_MASS_KG
 
 
 @dataclass
