@@ -105,11 +105,13 @@ def with_disturbance(world, args, source: str):
     from dataclasses import replace
 
     from fepf_pymunk import disturbance as d
+    if all(getattr(args, k) is None for k in ("wind", "turbulence", "gusts", "noise", "sensing_range", "delay")):
+        return world  # the world's own sections, already checked
     wind, sensing = world.disturbance.wind, world.disturbance.sensing
     if args.wind is not None:
         vx, vy = _floats(args.wind, (2,), source, "--wind", "VX,VY in m/s")
-        if max(abs(vx), abs(vy)) > 100:
-            raise InputError(source, "--wind", f"components must be within +-100 m/s, got {args.wind}")
+        if max(abs(vx), abs(vy)) > d.MAX_WIND_MPS:
+            raise InputError(source, "--wind", f"components must be within +-{d.MAX_WIND_MPS:g} m/s, got {args.wind}")
         wind = replace(wind, velocity=(vx, vy))
     if args.turbulence is not None:
         if args.turbulence in d.W20_KNOTS:
@@ -117,36 +119,34 @@ def with_disturbance(world, args, source: str):
         else:
             sigma, length = _floats(args.turbulence, (2,), source, "--turbulence",
                                     f"one of {', '.join(d.W20_KNOTS)} or SIGMA,LENGTH")
-            if not (0 <= sigma <= 100 and length > 0):
-                raise InputError(source, "--turbulence", f"needs 0 <= SIGMA <= 100 m/s and LENGTH > 0 m, got "
-                                                         f"{args.turbulence}")
+            if not (0 <= sigma <= d.MAX_WIND_MPS and length > 0):
+                raise InputError(source, "--turbulence", f"needs 0 <= SIGMA <= {d.MAX_WIND_MPS:g} m/s and LENGTH > 0 m, "
+                                                         f"got {args.turbulence}")
             turb = d.Turbulence(sigma + 0.0, length)  # -0.0 is 0
         wind = replace(wind, turbulence=turb)
     if args.gusts is not None:
         v = _floats(args.gusts, (1, 3), source, "--gusts", "RATE or RATE,AMPLITUDE,LENGTH")
         rate, amp, length = (v + [GUST_AMPLITUDE_MPS, GUST_LENGTH_M])[:3]
-        if not (0 <= rate <= 10 and 0 <= amp <= 100 and length > 0):
-            raise InputError(source, "--gusts", f"needs 0 <= RATE <= 10 /s, 0 <= AMPLITUDE <= 100 m/s, LENGTH > 0 m, "
-                                                f"got {args.gusts}")
-        if rate * world.max_time > d.MAX_RANDOM_GUSTS:
-            raise InputError(source, "--gusts", f"{rate:g} /s over max_time = {world.max_time:g} s expects "
-                                                f"{rate * world.max_time:,.0f} gusts, more than the "
-                                                f"{d.MAX_RANDOM_GUSTS:,} allowed")
+        if not (0 <= rate <= d.MAX_GUST_RATE_PER_S and 0 <= amp <= d.MAX_WIND_MPS and length > 0):
+            raise InputError(source, "--gusts", f"needs 0 <= RATE <= {d.MAX_GUST_RATE_PER_S:g} /s, 0 <= AMPLITUDE <= "
+                                                f"{d.MAX_WIND_MPS:g} m/s, LENGTH > 0 m, got {args.gusts}")
         wind = replace(wind, random_gusts=d.RandomGusts(rate, amp, length))
     if args.noise is not None:
         pos, vel = _floats(args.noise, (2,), source, "--noise", "POS,VEL standard deviations in m and m/s")
-        if not (0 <= pos <= 1e3 and 0 <= vel <= 1e3):
-            raise InputError(source, "--noise", f"standard deviations must be 0 to 1000, got {args.noise}")
+        if not (0 <= pos <= d.MAX_NOISE and 0 <= vel <= d.MAX_NOISE):
+            raise InputError(source, "--noise", f"standard deviations must be 0 to {d.MAX_NOISE:g}, got {args.noise}")
         sensing = replace(sensing, position_noise=pos, velocity_noise=vel)
     if args.sensing_range is not None:
         if not (math.isfinite(args.sensing_range) and args.sensing_range > 0):
             raise InputError(source, "--sensing-range", f"must be > 0 m, got {args.sensing_range}")
         sensing = replace(sensing, range=args.sensing_range)
     if args.delay is not None:
-        if not 0 <= args.delay <= 1000:
-            raise InputError(source, "--delay", f"must be 0 to 1000 control steps, got {args.delay}")
+        if not 0 <= args.delay <= d.MAX_DELAY_STEPS:
+            raise InputError(source, "--delay", f"must be 0 to {d.MAX_DELAY_STEPS} control steps, got {args.delay}")
         sensing = replace(sensing, delay_steps=args.delay)
-    d.check_wind(wind, world.dt, world.max_time, world.source)  # the file's drag, now that the air moves
+    # the file's drag, now that the air moves, and the random gusts' budget
+    d.check_wind(wind, world.dt, world.max_time, world.source,
+                 gusts_field="--gusts" if args.gusts is not None else "wind.random_gusts.rate_per_s")
     return replace(world, disturbance=d.Disturbance(wind, sensing))
 
 

@@ -35,6 +35,10 @@ ALTITUDE_M = 50.0         # [m] flight altitude the turbulence scales are evalua
 DRAG_N_S_PER_M = 0.5      # [N s/m] default linear drag k: a 1 kg UAV drifts with the wind in m / k = 2 s
 GUST_SPEED_MPS = 10.0     # [m/s] default speed a gust front travels across the region
 MIN_AIRSPEED_MPS = 1.0    # [m/s] turbulence of a UAV slower than this through the air decorrelates at this speed
+MAX_WIND_MPS = 100.0      # [m/s] largest steady-wind component, turbulence intensity and gust amplitude
+MAX_GUST_RATE_PER_S = 10.0  # [1/s] most random gusts a second
+MAX_NOISE = 1e3           # [m], [m/s] largest sensing-noise standard deviation
+MAX_DELAY_STEPS = 1000    # most control steps an observation may lag
 MAX_DRAG_STEP = 0.5       # k dt / m at most: the drag, held through a control period, stays a stable explicit step
 MAX_RANDOM_GUSTS = 10_000  # random gusts a flight may expect (rate x max_time)
 
@@ -79,10 +83,14 @@ class Gust:
     start: float              # [s]
     speed: float = GUST_SPEED_MPS  # [m/s]
 
+    def peak(self, time: float, size) -> float:
+        """Where the gust is at full amplitude at ``time``: the projection on ``direction``
+        of the line the peak has reached [m] (it entered at the region's upwind edge)."""
+        return _upwind(np.asarray(self.direction, dtype=float), size) + self.speed * (time - self.start) - self.length / 2
+
     def peak_time(self, point, size) -> float:
-        """When the gust's peak reaches ``point`` [s] (for tests and pictures)."""
-        d = np.asarray(self.direction)
-        return self.start + (float(np.dot(point, d)) - _upwind(d, size) + self.length / 2) / self.speed
+        """When the gust's peak reaches ``point`` [s]: when ``peak`` is ``point``'s projection."""
+        return self.start + (float(np.dot(point, self.direction)) - self.peak(self.start, size)) / self.speed
 
 
 @dataclass(frozen=True)
@@ -328,7 +336,7 @@ def parse_turbulence(t, key: str = "turbulence") -> Turbulence | None:
         return Turbulence.named(value)
     sub = t.table(key)
     # + 0.0: a -0.0 intensity is 0 (numpy refuses a negative-signed scale)
-    turb = Turbulence(sub.number("sigma_mps", minimum=0.0, maximum=100.0) + 0.0, sub.number("length_m", positive=True))
+    turb = Turbulence(sub.number("sigma_mps", minimum=0.0, maximum=MAX_WIND_MPS) + 0.0, sub.number("length_m", positive=True))
     sub.finish()
     return turb
 
@@ -337,20 +345,20 @@ def parse_wind(t) -> Wind:
     """The ``[wind]`` section (see docs/robustness.md)."""
     velocity = t.vec2("velocity") if t.has("velocity") else (0.0, 0.0)
     for i, v in enumerate(velocity):
-        if abs(v) > 100.0:
-            raise t.error("velocity", f"component {i} must be within +-100 m/s, got {v:g}")
+        if abs(v) > MAX_WIND_MPS:
+            raise t.error("velocity", f"component {i} must be within +-{MAX_WIND_MPS:g} m/s, got {v:g}")
     turbulence = parse_turbulence(t)
     gusts = []
     for g in t.tables("gust"):
-        gusts.append(Gust(g.number("amplitude_mps", minimum=0.0, maximum=100.0), g.number("length_m", positive=True),
+        gusts.append(Gust(g.number("amplitude_mps", minimum=0.0, maximum=MAX_WIND_MPS), g.number("length_m", positive=True),
                           _direction(g, "direction_deg"), g.number("start_s", minimum=0.0),
                           g.number("speed_mps", GUST_SPEED_MPS, positive=True)))
         g.finish()
     random_gusts = None
     if t.has("random_gusts"):
         r = t.table("random_gusts")
-        random_gusts = RandomGusts(r.number("rate_per_s", minimum=0.0, maximum=10.0),
-                                   r.number("amplitude_mps", minimum=0.0, maximum=100.0),
+        random_gusts = RandomGusts(r.number("rate_per_s", minimum=0.0, maximum=MAX_GUST_RATE_PER_S),
+                                   r.number("amplitude_mps", minimum=0.0, maximum=MAX_WIND_MPS),
                                    r.number("length_m", positive=True), r.number("speed_mps", GUST_SPEED_MPS,
                                                                                  positive=True))
         r.finish()
@@ -361,17 +369,19 @@ def parse_wind(t) -> Wind:
 
 def parse_sensing(t) -> Sensing:
     """The ``[sensing]`` section (see docs/robustness.md)."""
-    s = Sensing(t.number("position_noise_m", 0.0, minimum=0.0, maximum=1e3),
-                t.number("velocity_noise_mps", 0.0, minimum=0.0, maximum=1e3),
+    s = Sensing(t.number("position_noise_m", 0.0, minimum=0.0, maximum=MAX_NOISE),
+                t.number("velocity_noise_mps", 0.0, minimum=0.0, maximum=MAX_NOISE),
                 t.number("range_m", positive=True) if t.has("range_m") else None,
-                t.integer("delay_steps", 0, minimum=0, maximum=1000))
+                t.integer("delay_steps", 0, minimum=0, maximum=MAX_DELAY_STEPS))
     t.finish()
     return s
 
 
-def check_wind(wind: Wind, dt: float, max_time: float, source: str, field_prefix: str = "wind") -> None:
+def check_wind(wind: Wind, dt: float, max_time: float, source: str, field_prefix: str = "wind",
+               gusts_field: str = "wind.random_gusts.rate_per_s") -> None:
     """What a wind may ask of a flight: a drag the explicit control period integrates
-    stably (k dt / m <= MAX_DRAG_STEP) and at most MAX_RANDOM_GUSTS expected random gusts."""
+    stably (k dt / m <= MAX_DRAG_STEP) and at most MAX_RANDOM_GUSTS expected random gusts
+    (``gusts_field``: where the rate came from, for the message)."""
     from fepf_pymunk.errors import InputError
     from fepf_pymunk.physics import UAV_MASS_KG
     if not wind.calm and wind.drag * dt / UAV_MASS_KG > MAX_DRAG_STEP:
@@ -380,7 +390,7 @@ def check_wind(wind: Wind, dt: float, max_time: float, source: str, field_prefix
                          f"{MAX_DRAG_STEP:g}, a stable step), got {wind.drag:g}")
     r = wind.random_gusts
     if r is not None and r.rate * max_time > MAX_RANDOM_GUSTS:
-        raise InputError(source, f"{field_prefix}.random_gusts.rate_per_s",
+        raise InputError(source, gusts_field,
                          f"{r.rate:g} /s over max_time = {max_time:g} s expects {r.rate * max_time:,.0f} gusts, more "
                          f"than the {MAX_RANDOM_GUSTS:,} allowed")
 

@@ -159,8 +159,7 @@ def summarize(flight: Flight) -> dict:
         **measured(flight),
         "threshold_m": _num(flight.threshold),
         "threshold_reading": flight.threshold_reading,
-        "disturbance": flight.world.disturbance.describe() if flight.disturbance is None
-        else flight.disturbance.describe(),
+        "disturbance": flight.disturbance.describe(),
         "wall_seconds": _num(flight.wall_seconds),
         "gave_up": flight.gave_up,
         "uavs": uavs,

@@ -34,6 +34,7 @@ import pymunk.batch as batch
 from numba import njit
 from pymunk._chipmunk import lib as _cp  # the compiled Chipmunk pymunk itself calls
 
+from fepf_pymunk.disturbance import add_drag
 from fepf_pymunk.step import Contact
 from fepf_pymunk.world import WorldSpec
 
@@ -432,7 +433,6 @@ class AirSpace:
         velocity at the period's start, is held with the forces (and under the same speed
         limit)."""
         if wind is not None:
-            from fepf_pymunk.disturbance import add_drag
             pushed = np.empty_like(forces)
             add_drag(np.ascontiguousarray(forces, dtype=float), wind, self.velocities, float(drag), pushed)
             forces = pushed

@@ -83,7 +83,7 @@ class Flight:
     record_every: int = 1      # K: every K-th state was recorded (and the last)
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
     gusts: tuple[Gust, ...] = ()  # every gust of the flight (disturbance.py), the random ones included
-    disturbance: Disturbance | None = None  # what flew it, when not the world's own
+    disturbance: Disturbance = field(default_factory=Disturbance)  # the air and sensors it flew in
     air_velocity: np.ndarray | None = None   # (R, N, 2) [m/s] the air at each UAV at each recorded state (wind)
     seen_positions: np.ndarray | None = None  # (R, N, 2) [m] where the UAVs were seen (sensing noise, delay)
     ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
@@ -339,7 +339,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   threshold=float(threshold), threshold_reading=threshold_reading,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded],
-                  gusts=wind_model.gusts if wind_model is not None else (), disturbance=disturbance,
+                  gusts=wind_model.gusts if wind_model is not None else (), disturbance=weather,
                   air_velocity=None if air_log is None else air_log[:n_recorded],
                   seen_positions=None if seen_log is None else seen_log[:n_recorded],
                   ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),

@@ -14,7 +14,7 @@ from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
 from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, blocking_users,
                                             field_to_force, find_interactions, goal_fade, total_field)
-from fepf_pymunk.controllers.kernel import KernelData, fepf_forces
+from fepf_pymunk.controllers.kernel import PER_CALL_DRAG, PER_CALL_SENSING, KernelData, fepf_forces
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
@@ -68,8 +68,8 @@ class Fepf:
         # function returns cost more than this, measured in the 14-UAV flight loop
         n = len(obs.positions)
         out = np.empty((n, 2))
-        k.tables[k.sensing_slot] = obs.sensing_range      # the two constants a call sets
-        k.tables[k.sensing_slot + 1] = obs.drag
+        k.per_call[PER_CALL_SENSING] = obs.sensing_range   # the constants a call sets from its observation
+        k.per_call[PER_CALL_DRAG] = obs.drag
         fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
                     obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
         return out

@@ -48,6 +48,7 @@ C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing c
 C_GOAL_FADE = 16  # 1.0: fade static obstacles' pushes where the line to the goal keeps clear (fields.goal_fade)
 C_SENSING = 17    # [m] other UAVs beyond this centre distance are not seen (Observation.sensing_range)
 C_DRAG = 18       # [N s/m] the air's drag the autopilot cancels for its own motion (Observation.drag)
+PER_CALL_SENSING, PER_CALL_DRAG = 0, 1  # KernelData.per_call: C_SENSING and C_DRAG, adjacent
 N_CONSTS = 19
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
@@ -155,11 +156,7 @@ class KernelData:
     obstacles: ObstacleSet
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
     capacity: int       # UAVs the scratch in ``tables`` has room for
-
-    @property
-    def sensing_slot(self) -> int:
-        """Where in ``tables`` the sensing range is: the one constant a call may set."""
-        return int(self.tables[H_PARAMS]) + CONST_ROW * PARAM_COLS + C_SENSING
+    per_call: np.ndarray  # a view of the constants each call sets from its observation: sensing range, drag
 
     def larger_tables(self, n_uavs: int) -> np.ndarray:
         """A copy of ``tables`` with scratch for ``n_uavs``, for a call with more UAVs than
@@ -199,7 +196,9 @@ class KernelData:
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
         index = np.concatenate([kind.ravel(), start, items])
-        return cls(obstacles, pack_tables(params, discs, hulls, ell, index, capacity), capacity)
+        tables = pack_tables(params, discs, hulls, ell, index, capacity)
+        row = int(tables[H_PARAMS]) + CONST_ROW * PARAM_COLS
+        return cls(obstacles, tables, capacity, tables[row + C_SENSING:row + C_DRAG + 1])
 
 
 

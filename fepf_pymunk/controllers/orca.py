@@ -161,21 +161,20 @@ class OrcaSpace:
         self.orca_seconds += time.perf_counter() - t0  # ORCA's own (C++) work, for benchmarks
         self._steps += 1
         self.time = self._steps * dt
-        before = self.positions.copy() if wind is not None else None
+        beta = wind_beta(drag) if wind is not None else 0.0
         for i in np.flatnonzero(self.active):
-            self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
             self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
-        if wind is not None and before is not None:
-            beta = wind_beta(drag)
-            for i in np.flatnonzero(self.active):
-                v = self.velocities[i] + beta * wind[i]
-                speed = float(np.hypot(v[0], v[1]))
-                if speed > self.world.uavs[i].speed:  # the same speed limit as the pymunk airspace
-                    v = v * (self.world.uavs[i].speed / speed)
-                self.positions[i] = before[i] + v * dt
-                self.velocities[i] = v
-                self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
-                self.sim.set_agent_velocity(int(i), (float(v[0]), float(v[1])))
+            if wind is None:
+                self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
+                continue
+            v = self.velocities[i] + beta * wind[i]   # from where it was, at ORCA's velocity plus the air's share
+            speed = float(np.hypot(v[0], v[1]))
+            if speed > self.speeds[i]:  # the same speed limit as the pymunk airspace
+                v = v * (self.speeds[i] / speed)
+            self.positions[i] = self.positions[i] + v * dt
+            self.velocities[i] = v
+            self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
+            self.sim.set_agent_velocity(int(i), (float(v[0]), float(v[1])))
         self.binding_seconds += time.perf_counter() - t_in  # ORCA as a Python caller pays for it
         self._detect_contacts()
 

@@ -212,8 +212,7 @@ def _draw_air(scene: Scene, surf: pygame.Surface, t: float, k: int, pos, flying)
     w, h = f.world.size
     for g in _active_gusts(f, t):
         d = np.asarray(g.direction)
-        corners = np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]]) @ d
-        peak = corners.min() + g.speed * (t - g.start) - g.length / 2   # where the gust is at full amplitude
+        peak = g.peak(t, f.world.size)   # where the gust is at full amplitude
         perp = np.array([-d[1], d[0]])
         a, b = peak * d + 2 * math.hypot(w, h) * perp, peak * d - 2 * math.hypot(w, h) * perp
         pygame.draw.line(surf, WIND, vp.to_px(a), vp.to_px(b), 2)
