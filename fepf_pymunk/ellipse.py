@@ -91,6 +91,21 @@ def nearest_at(px0, py0, cx, cy, a, b, c, s):
     return dist, c * n0 - s * n1 + cx, s * n0 + c * n1 + cy
 
 
+@njit(cache=True, _nrt=False)
+def segment_meets_at(px, py, qx, qy, cx, cy, a, b, c, s):
+    """Whether the segment p-q meets the filled ellipse (centre, semi-axes a, b, major
+    axis along (c, s)): in the frame where the ellipse is the unit disc, the segment's
+    nearest point to the centre is inside it."""
+    x0, y0 = (c * (px - cx) + s * (py - cy)) / a, (-s * (px - cx) + c * (py - cy)) / b
+    x1, y1 = (c * (qx - cx) + s * (qy - cy)) / a, (-s * (qx - cx) + c * (qy - cy)) / b
+    dx, dy = x1 - x0, y1 - y0
+    denom = dx * dx + dy * dy
+    t = -(x0 * dx + y0 * dy) / denom if denom > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    ex, ey = x0 + t * dx, y0 + t * dy
+    return ex * ex + ey * ey < 1.0
+
+
 @njit(cache=True)
 def _nearest_many(points, cx, cy, a, b, c, s, dist, near):
     for m in range(points.shape[0]):

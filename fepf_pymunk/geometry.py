@@ -25,10 +25,20 @@ def norm2(v: np.ndarray) -> np.ndarray:
     return np.hypot(v[..., 0], v[..., 1])
 
 
+def following(a: np.ndarray) -> np.ndarray:
+    """np.roll(a, -1, axis=0): each row's successor, cyclically (a few times faster)."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def preceding(a: np.ndarray) -> np.ndarray:
+    """np.roll(a, 1, axis=0): each row's predecessor, cyclically."""
+    return np.concatenate((a[-1:], a[:-1]))
+
+
 def signed_area(poly: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise vertices."""
     x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * float(np.dot(x, following(y)) - np.dot(y, following(x)))
 
 
 def ccw(poly: np.ndarray) -> np.ndarray:
@@ -40,14 +50,18 @@ def ccw(poly: np.ndarray) -> np.ndarray:
 def dedupe_consecutive(poly: np.ndarray) -> np.ndarray:
     """Drop vertices equal to their predecessor (and a closing vertex equal to the first)."""
     poly = np.asarray(poly, dtype=float)
-    keep = np.linalg.norm(poly - np.roll(poly, 1, axis=0), axis=1) > EPS
+    keep = np.linalg.norm(poly - preceding(poly), axis=1) > EPS
     if not keep.any():
         return poly[:1]
     return poly[keep]
 
 
 def distinct_count(points: np.ndarray) -> int:
-    return len(np.unique(np.round(np.asarray(points, dtype=float) / EPS) * EPS, axis=0))
+    """Points distinct at EPS (coordinates rounded to multiples of it)."""
+    keys = np.round(np.asarray(points, dtype=float).reshape(-1, 2) / EPS)
+    if len(keys) <= SMALL_POLYGON:   # a set of a few dozen pairs beats np.unique's sort
+        return len(set(map(tuple, keys.tolist())))
+    return len(np.unique(keys, axis=0))
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -92,7 +106,10 @@ def self_intersection(poly: np.ndarray) -> tuple[int, int] | None:
     n = len(poly)
     if n < 4:
         return None
-    a, b = poly, np.roll(poly, -1, axis=0)
+    if n <= SMALL_POLYGON:  # every pair, compiled: cheaper than binning for a few dozen edges
+        i, j = _first_touching_pair(np.ascontiguousarray(poly))
+        return None if i < 0 else (int(i), int(j))
+    a, b = poly, following(poly)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     origin, span = poly.min(axis=0), np.ptp(poly, axis=0)
     length = float(np.median(np.hypot(*(b - a).T)))
@@ -131,6 +148,42 @@ def self_intersection(poly: np.ndarray) -> tuple[int, int] | None:
             found = int(i[hit][q]), int(j[hit][q])
             best = found if best is None or found < best else best
     return best
+
+
+SMALL_POLYGON = 64   # up to this many vertices self_intersection compares every pair of edges
+
+
+@njit(cache=True, _nrt=False)
+def _touch_at(ax, ay, bx, by, cx, cy, dx, dy):
+    """segments_intersect of one pair, the same tests in the same order."""
+    o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    if ((o1 > EPS and o2 < -EPS) or (o1 < -EPS and o2 > EPS)) and \
+            ((o3 > EPS and o4 < -EPS) or (o3 < -EPS and o4 > EPS)):
+        return True
+    return ((abs(o1) <= EPS and _on_at(ax, ay, bx, by, cx, cy)) or (abs(o2) <= EPS and _on_at(ax, ay, bx, by, dx, dy))
+            or (abs(o3) <= EPS and _on_at(cx, cy, dx, dy, ax, ay)) or (abs(o4) <= EPS and _on_at(cx, cy, dx, dy, bx, by)))
+
+
+@njit(cache=True, _nrt=False)
+def _on_at(ax, ay, bx, by, px, py):
+    return (min(ax, bx) - EPS <= px <= max(ax, bx) + EPS) and (min(ay, by) - EPS <= py <= max(ay, by) + EPS)
+
+
+@njit(cache=True, _nrt=False)
+def _first_touching_pair(poly):
+    """The smallest (i, j) of non-adjacent touching edges, or (-1, -1)."""
+    n = poly.shape[0]
+    for i in range(n):
+        ax, ay, bx, by = poly[i, 0], poly[i, 1], poly[(i + 1) % n, 0], poly[(i + 1) % n, 1]
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1:
+                continue
+            if _touch_at(ax, ay, bx, by, poly[j, 0], poly[j, 1], poly[(j + 1) % n, 0], poly[(j + 1) % n, 1]):
+                return i, j
+    return -1, -1
 
 
 _PAIRS_AT_ONCE = 1 << 20   # candidate edge pairs tested in one vectorised batch (bounds the memory)
@@ -209,6 +262,68 @@ def triangulate(poly: np.ndarray) -> list[np.ndarray]:
     return triangles
 
 
+def convex_pieces(poly: np.ndarray) -> list[np.ndarray]:
+    """A simple polygon as few convex CCW polygons: its ear-clipping triangles merged
+    across their shared diagonals while the union stays convex (Hertel and Mehlhorn, 1983:
+    at most four times the fewest pieces). A convex polygon is one piece, itself (CCW,
+    its vertices as given). Collinear vertices a merge leaves are dropped.
+
+    Why: a controller that steers by a concave obstacle's convex hull treats the hull's
+    pockets (a courtyard, a room behind a wall) as solid; its convex pieces are the true
+    shape, each one a shape the hull-based steering step handles exactly."""
+    poly = ccw(dedupe_consecutive(poly))
+    if is_convex(poly):
+        return [poly]
+    index = {(float(x), float(y)): k for k, (x, y) in enumerate(poly)}
+    pieces = [[index[(float(x), float(y))] for x, y in t] for t in triangulate(poly)]
+    boundary = {(k, (k + 1) % len(poly)) for k in range(len(poly))}
+    merged = True
+    while merged:
+        merged = False
+        owner = {}  # directed edge -> the piece that has it
+        for p_, piece in enumerate(pieces):
+            for a, b in zip(piece, piece[1:] + piece[:1]):
+                owner[(a, b)] = p_
+        for (u, v), pa in sorted(owner.items()):
+            if (u, v) in boundary or (v, u) not in owner:
+                continue
+            pb = owner[(v, u)]
+            if pa == pb:
+                continue
+            a_cycle, b_cycle = _rotate_to(pieces[pa], v), _rotate_to(pieces[pb], u)   # v ... u and u ... v
+            joined = a_cycle + b_cycle[1:-1]
+            if _convex_at(poly, joined, a_cycle.index(u)) and _convex_at(poly, joined, 0):
+                pieces[pa] = joined
+                pieces[pb] = []
+                pieces = [q for q in pieces if q]
+                merged = True
+                break
+    return [_drop_collinear(poly[q]) for q in pieces]
+
+
+def is_convex(poly: np.ndarray) -> bool:
+    """No reflex corner (collinear corners allowed): a CCW polygon that is convex."""
+    a, b, c = preceding(poly), poly, following(poly)
+    turn = (b[:, 0] - a[:, 0]) * (c[:, 1] - b[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - b[:, 0])
+    return bool((turn >= -EPS).all())
+
+
+def _rotate_to(cycle: list[int], first: int) -> list[int]:
+    k = cycle.index(first)
+    return cycle[k:] + cycle[:k]
+
+
+def _convex_at(poly: np.ndarray, cycle: list[int], k: int) -> bool:
+    n = len(cycle)
+    return _orient(poly[cycle[k - 1]], poly[cycle[k]], poly[cycle[(k + 1) % n]]) >= -EPS
+
+
+def _drop_collinear(piece: np.ndarray) -> np.ndarray:
+    keep = [k for k in range(len(piece))
+            if abs(_orient(piece[k - 1], piece[k], piece[(k + 1) % len(piece)])) > EPS]
+    return piece[keep]
+
+
 def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance from each point to each segment and the nearest point on it.
 
@@ -243,7 +358,7 @@ class PolygonBatch:
         for k, poly in enumerate(polygons):
             n = len(poly)
             a[k, :n] = poly
-            b[k, :n] = np.roll(poly, -1, axis=0)
+            b[k, :n] = following(poly)
             a[k, n:] = poly[-1]
             b[k, n:] = poly[-1]
         return cls(a, b)
@@ -274,13 +389,18 @@ def disc_surface_at(px, py, cx, cy, radius):
 def hull_surface_at(px, py, a, b, row):
     """Signed distance (negative inside, by crossings) from (px, py) to padded polygon
     ``row`` of edges a[row, e] -> b[row, e] and the nearest boundary point (the first
-    nearest edge's, as np.argmin picks)."""
+    nearest edge's, as np.argmin picks). A polygon has no zero-length edge, so the loop
+    ends at the first padding edge: a batch padded to one large polygon's edge count
+    costs the small ones nothing (a padding edge never won: it is a real vertex, reached
+    first by the edge before it)."""
     best = np.inf
     best_sq = np.inf  # edges surely farther than the best so far skip the hypot
     nx = ny = 0.0
     crossings = 0
     for e in range(a.shape[1]):
         ax, ay, bx, by = a[row, e, 0], a[row, e, 1], b[row, e, 0], b[row, e, 1]
+        if ax == bx and ay == by:  # the first padding edge (PolygonBatch): no real edge follows
+            break
         abx, aby = bx - ax, by - ay
         apx, apy = px - ax, py - ay
         denom = abx * abx + aby * aby
@@ -299,6 +419,52 @@ def hull_surface_at(px, py, a, b, row):
     if crossings % 2 == 1:
         best = -best
     return best, nx, ny
+
+
+@njit(cache=True, _nrt=False)
+def point_segment_at(px, py, ax, ay, bx, by):
+    """Distance from (px, py) to the segment a-b."""
+    abx, aby = bx - ax, by - ay
+    denom = abx * abx + aby * aby
+    t = ((px - ax) * abx + (py - ay) * aby) / (denom if denom > 0 else 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(px - (ax + t * abx), py - (ay + t * aby))
+
+
+@njit(cache=True, _nrt=False)
+def _orient_at(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(cache=True, _nrt=False)
+def segment_distance_at(px, py, qx, qy, ax, ay, bx, by):
+    """Distance between the segments p-q and a-b (0 when they cross)."""
+    o1, o2 = _orient_at(px, py, qx, qy, ax, ay), _orient_at(px, py, qx, qy, bx, by)
+    o3, o4 = _orient_at(ax, ay, bx, by, px, py), _orient_at(ax, ay, bx, by, qx, qy)
+    if ((o1 > 0.0 and o2 < 0.0) or (o1 < 0.0 and o2 > 0.0)) and ((o3 > 0.0 and o4 < 0.0) or (o3 < 0.0 and o4 > 0.0)):
+        return 0.0
+    return min(min(point_segment_at(px, py, ax, ay, bx, by), point_segment_at(qx, qy, ax, ay, bx, by)),
+               min(point_segment_at(ax, ay, px, py, qx, qy), point_segment_at(bx, by, px, py, qx, qy)))
+
+
+@njit(cache=True, _nrt=False)
+def segment_hull_distance_at(px, py, qx, qy, a, b, row):
+    """Distance from the segment p-q to padded polygon ``row`` (as ``hull_surface_at``
+    stores it), 0 when they meet; p is outside the polygon (a segment from outside that
+    reaches inside crosses an edge)."""
+    best = np.inf
+    for e in range(a.shape[1]):
+        ax, ay, bx, by = a[row, e, 0], a[row, e, 1], b[row, e, 0], b[row, e, 1]
+        if ax == bx and ay == by:
+            break
+        best = min(best, segment_distance_at(px, py, qx, qy, ax, ay, bx, by))
+    return best
+
+
+@njit(cache=True, _nrt=False)
+def segment_disc_distance_at(px, py, qx, qy, cx, cy, radius):
+    """Distance from the segment p-q to the disc (0 when they meet)."""
+    return max(point_segment_at(cx, cy, px, py, qx, qy) - radius, 0.0)
 
 
 @njit(cache=True)

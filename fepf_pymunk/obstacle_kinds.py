@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar, Protocol
 
 import numpy as np
 
 from fepf_pymunk import limits
-from fepf_pymunk.geometry import (ccw, convex_hull, dedupe_consecutive, distinct_count, self_intersection, signed_area,
-                                  triangulate)
+from fepf_pymunk.geometry import (ccw, convex_hull, convex_pieces, dedupe_consecutive, distinct_count, following,
+                                  is_convex,
+                                  self_intersection, signed_area, triangulate)
 from fepf_pymunk.schema import Table
 
 Point = tuple[float, float]
@@ -66,11 +68,16 @@ class ObstacleSpec:
         """The true shape as convex polygons, for the physics (a disc kind has none)."""
         return [self.outline()]
 
+    def steering_pieces(self) -> list[np.ndarray]:
+        """The true shape as few convex polygons, for controllers that steer by the true
+        shape (``[world] steering = "pieces"``); a convex kind is its hull, one piece."""
+        return [self.hull()]
+
     def boundary(self, arc_points: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
         """Points on the steering shape's boundary (about spacing_m apart) and its centre."""
         hull = self.hull()
         pts = []
-        for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        for a, b in zip(hull, following(hull)):
             n = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing_m)))
             pts.append(a + np.linspace(0, 1, n, endpoint=False)[:, None] * (b - a))
         return np.concatenate(pts), hull.mean(axis=0)
@@ -159,7 +166,14 @@ class _Vertices(ObstacleSpec):
     vertices: tuple[Point, ...] = ()   # [m]
 
     def hull(self) -> np.ndarray:
-        return convex_hull(np.array(self.vertices))
+        return self._hull
+
+    @cached_property
+    def _hull(self) -> np.ndarray:
+        """Qhull's hull, computed once (a world asks for it several times); read-only."""
+        hull = convex_hull(np.array(self.vertices))
+        hull.flags.writeable = False
+        return hull
 
     def toml_value(self, pair, num) -> str:
         return "[" + ", ".join(pair(p) for p in self.vertices) + "]"
@@ -180,6 +194,10 @@ class Polygon(_Vertices):
 
     def convex_pieces(self) -> list[np.ndarray]:
         return triangulate(self.outline())   # exact ear clipping: the physics keeps a U a U
+
+    def steering_pieces(self) -> list[np.ndarray]:
+        outline = self.outline()
+        return [self.hull()] if is_convex(outline) else convex_pieces(outline)
 
     @classmethod
     def parse(cls, t: Table, name: str) -> "Polygon":
@@ -213,6 +231,33 @@ class PointCloud(_Vertices):
         return cls(name=name, vertices=pts)
 
 
+@dataclass(frozen=True)
+class Wall(Polygon):
+    """One side of the region's edge made solid (``[world] walls = true``): a rectangle
+    just outside the region. Not a world-file kind: the world adds the four itself and
+    the writer writes ``walls = true`` instead of them."""
+
+    kind: ClassVar[str] = "wall"
+    label: ClassVar[str] = "region edge"
+
+    def describe(self) -> str:
+        return self.label
+
+
+WALL_THICKNESS_M = 10.0  # [m] how far the edge walls reach outside the region (no UAV tunnels 10 m in a substep)
+WALL_SIDES = ("south", "east", "north", "west")
+
+
+def edge_walls(size: tuple[float, float], thickness: float = WALL_THICKNESS_M) -> tuple[Wall, ...]:
+    """The region's edge as four walls, named ``edge-south`` ... ``edge-west``, outside
+    [0, w] x [0, h] and touching it; the south and north ones cover the corners."""
+    w, h, t = float(size[0]), float(size[1]), float(thickness)
+    boxes = {"south": (-t, -t, w + t, 0.0), "east": (w, 0.0, w + t, h), "north": (-t, h, w + t, h + t),
+             "west": (-t, 0.0, 0.0, h)}
+    return tuple(Wall(name=f"edge-{side}", vertices=((x0, y0), (x1, y0), (x1, y1), (x0, y1)))
+                 for side, (x0, y0, x1, y1) in ((s, boxes[s]) for s in WALL_SIDES))
+
+
 # the world file's key of each kind, in the order error messages list them
 KINDS: dict[str, type[ObstacleSpec]] = {k.kind: k for k in (Circle, Polygon, PointCloud)}
 
@@ -222,4 +267,5 @@ def toml_entry(o: ObstacleSpec, pair, num) -> str:
     return f"{o.kind} = {o.toml_value(pair, num)}"
 
 
-__all__ = ["Canvas", "Circle", "KINDS", "ObstacleSpec", "PointCloud", "Polygon", "toml_entry"]
+__all__ = ["Canvas", "Circle", "KINDS", "ObstacleSpec", "PointCloud", "Polygon", "WALL_THICKNESS_M", "Wall", "edge_walls",
+           "toml_entry"]

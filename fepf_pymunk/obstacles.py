@@ -31,6 +31,19 @@ class ObstacleSet:
     hulls: PolygonBatch         # their convex hulls
     bound_center: np.ndarray    # (K, 2) centre of a circle enclosing each obstacle [m]
     bound_radius: np.ndarray    # (K,) its radius [m]
+    parent: np.ndarray | None = None  # (K,) the world's obstacle each entry is a piece of (None: itself)
+
+    @classmethod
+    def pieces_of(cls, specs: Sequence["ObstacleSpec"]) -> "ObstacleSet":
+        """Every obstacle as its steering pieces (``steering_pieces``); ``parent`` maps the
+        entries back to ``specs``."""
+        entries, parent = steering_pieces(specs)
+        from dataclasses import replace
+        return replace(cls.from_specs(entries), parent=parent)
+
+    def parent_of(self, k: int) -> int:
+        """The world's obstacle that entry k is (a piece of)."""
+        return int(k) if self.parent is None else int(self.parent[k])
 
     @classmethod
     def from_specs(cls, specs: Sequence["ObstacleSpec"]) -> "ObstacleSet":
@@ -120,3 +133,22 @@ def _discs_many(points, centers, radii, dist, near):
     for m in range(points.shape[0]):
         dist[m], near[m, 0], near[m, 1] = disc_surface_at(points[m, 0], points[m, 1], centers[m, 0], centers[m, 1],
                                                           radii[m])
+
+
+def steering_pieces(specs: Sequence["ObstacleSpec"]) -> tuple[list["ObstacleSpec"], np.ndarray]:
+    """The obstacles as controllers steering by true shapes see them: a circle or a convex
+    polygon as itself, a concave polygon as its convex pieces (``ObstacleSpec.
+    steering_pieces``), each named ``NAME#k``; and the index in ``specs`` of each entry."""
+    from fepf_pymunk.obstacle_kinds import Polygon
+    entries: list["ObstacleSpec"] = []
+    parent: list[int] = []
+    for k, s in enumerate(specs):
+        pieces = s.steering_pieces() if s.disc() is None else None
+        if pieces is None or len(pieces) == 1:
+            entries.append(s)
+            parent.append(k)
+            continue
+        for j, piece in enumerate(pieces):
+            entries.append(Polygon(name=f"{s.name}#{j + 1}", vertices=tuple(map(tuple, piece.tolist()))))
+            parent.append(k)
+    return entries, np.array(parent, dtype=int)

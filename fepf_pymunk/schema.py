@@ -134,6 +134,23 @@ class Table:
             raise self.error(key, f"must be at most {MAX_NAME_CHARS} characters, got {len(value)}")
         return value
 
+    def boolean(self, key: str, default: Any = ...) -> bool:
+        value = self.raw(key, default)
+        if value is default and default is not ...:
+            return value
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {_kind(value)}")
+        return value
+
+    def choice(self, key: str, choices: tuple[str, ...], default: Any = ...) -> str:
+        value = self.raw(key, default)
+        if value is default and default is not ...:
+            return value
+        if not isinstance(value, str) or value not in choices:
+            got = repr(value) if isinstance(value, str) else _kind(value)
+            raise self.error(key, f"must be one of {', '.join(repr(c) for c in choices)}, got {got}")
+        return value
+
     def vec2(self, key: str, *, positive: bool = False) -> tuple[float, float]:
         return check_vec2(self.raw(key), self.path, self.field(key), positive=positive)
 

@@ -31,6 +31,7 @@ PROGRESS_AFTER_S = 2.0   # [s] of wall time before a flight shows a progress bar
 PROGRESS_EVERY_S = 0.5   # [s] between refreshes of the bar
 PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
 ARRIVED, EXITED = 1, 2  # event bits of one UAV in one step (account_step)
+DEADLOCK_S = 30.0  # [s] a UAV that made no progress toward its goal (along its route when routed) for this long
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,11 @@ class Flight:
     seen_positions: np.ndarray | None = None  # (R, N, 2) [m] where the UAVs were seen (sensing noise, delay)
     ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
     decisions: dict[int, Decisions] = field(default_factory=dict)  # control step -> what it decided (Watch)
+    longest_stall: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) [s] longest time without progress
+    routes: tuple[np.ndarray, ...] = ()  # each UAV's first route (routes.py), when the world is routed
+    route_levels: np.ndarray | None = None   # (N,) the clearance level each UAV's route keeps (routes.ROUTE_LEVELS)
+    route_replans: np.ndarray | None = None  # (N,) how often each UAV planned its route again
+    targets: np.ndarray | None = None  # (R, N, 2) [m] where each UAV headed (its route's next point) at each state
 
     def decided(self, k: int) -> Decisions | None:
         """The controller's decisions at recorded state ``k``, if the loop watched it."""
@@ -112,12 +118,14 @@ class Flight:
 
 @njit(cache=True, _nrt=False)
 def account_step(now, before, flying, goals, tolerance, width, height, inside, path, closest, last_progress,
-                 time, progress_m, events, give_up_after, speeds, time_limit):
+                 time, progress_m, events, give_up_after, speeds, time_limit, togo, stall):
     """One control step's bookkeeping for every UAV, in place: path lengths, region exits,
-    arrivals, progress toward the goal. ``events[i]`` gets ARRIVED / EXITED bits. Returns
-    (UAVs with an event, whether the flight should give up): with ``give_up_after`` >= 0,
-    it gives up when every UAV still flying after this step's arrivals is stuck (no
-    progress for that long) or late (cannot arrive in time even at its speed limit)."""
+    arrivals, progress toward the goal (along the route, ``togo``, where it is not NaN),
+    the longest time without progress (``stall``). ``events[i]`` gets ARRIVED / EXITED
+    bits. Returns (UAVs with an event, whether the flight should give up): with
+    ``give_up_after`` >= 0, it gives up when every UAV still flying after this step's
+    arrivals is stuck (no progress for that long) or late (cannot arrive in time even at
+    its speed limit)."""
     n_events = 0
     left = False
     hopeless = True
@@ -135,13 +143,15 @@ def account_step(now, before, flying, goals, tolerance, width, height, inside, p
         dist = math.hypot(x - goals[i, 0], y - goals[i, 1])
         if dist <= tolerance:
             ev |= ARRIVED
-        if dist < closest[i] - progress_m:
-            closest[i] = dist
+        along = dist if togo[i] != togo[i] else togo[i]
+        if along < closest[i] - progress_m:
+            closest[i] = along
             last_progress[i] = time
+        stall[i] = max(stall[i], time - last_progress[i])
         if not ev & ARRIVED:
             left = True
             stuck = time - last_progress[i] > give_up_after
-            late = dist - tolerance > speeds[i] * (time_limit - time)
+            late = along - tolerance > speeds[i] * (time_limit - time)
             if not (stuck or late):
                 hopeless = False
         events[i] = ev
@@ -150,7 +160,8 @@ def account_step(now, before, flying, goals, tolerance, width, height, inside, p
     return n_events, give_up_after >= 0 and left and hopeless
 
 
-B_TOLERANCE, B_WIDTH, B_HEIGHT, B_PROGRESS, B_GIVE_UP, B_LIMIT = range(6)  # scalars after 6 N floats
+B_TOLERANCE, B_WIDTH, B_HEIGHT, B_PROGRESS, B_GIVE_UP, B_LIMIT = range(6)  # scalars after 8 N floats
+BOOK_PER_UAV = 8  # goals (2), path, closest, last progress, speeds, route length to go, longest stall
 
 
 @njit(cache=True, _nrt=False)
@@ -158,17 +169,19 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
     """Everything the loop does after the physics step, in one compiled call (each
     argument of a call costs numba's dispatch about 0.2 us): ``account_step`` and the
     separation meter (``separation.meter_step``). ``book`` packs goals (N, 2), path,
-    closest, last progress and speeds (N each), then the B_* scalars; ``flags`` (2, N)
-    holds the events and the in-region flags."""
+    closest, last progress, speeds, route length to go (NaN: not routed) and longest
+    stall (N each), then the B_* scalars; ``flags`` (2, N) holds the events and the
+    in-region flags."""
     n = now.shape[0]
-    if book.shape[0] != 6 * n + 6 or flags.shape[0] != 2 or flags.shape[1] != n or before.shape[0] != n \
+    if book.shape[0] != BOOK_PER_UAV * n + 6 or flags.shape[0] != 2 or flags.shape[1] != n or before.shape[0] != n \
             or flying.shape[0] != n:
         raise ValueError("after_step: arrays of one row per UAV")
     goals = book[:2 * n].reshape((n, 2))
-    s = book[6 * n:]
+    s = book[BOOK_PER_UAV * n:]
     n_events, gave_up = account_step(now, before, flying, goals, s[B_TOLERANCE], s[B_WIDTH], s[B_HEIGHT], flags[1],
                                      book[2 * n:3 * n], book[3 * n:4 * n], book[4 * n:5 * n], time, s[B_PROGRESS],
-                                     flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT])
+                                     flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT], book[6 * n:7 * n],
+                                     book[7 * n:8 * n])
     meter_step(now, flying, free, meter_floats, meter_ints)
     return n_events, gave_up
 
@@ -246,7 +259,14 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     meter = SeparationMeter(world, threshold, max_steps + 1, reach=air.reach, reading=threshold_reading)
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
-    book, path, flags = _book(world, fleet, air.positions, give_up_after, limit)
+    follower = None
+    if world.route != "none":  # routes.py: each UAV heads for the farthest point of its route it sees
+        from fepf_pymunk.routes import RouteFollower, route_plan
+        follower = RouteFollower(route_plan(world, float(threshold)), world.dt)
+    route_lengths = None if follower is None else np.array([np.hypot(*np.diff(r, axis=0).T).sum()
+                                                            for r in follower.routes])
+    book, path, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
+    target_log = np.zeros((rows, n, 2)) if follower is not None else None
     events = flags[0]
     exits: list[RegionExit] = []
     meter_f, meter_i, free = meter.floats, meter.ints, meter.free
@@ -277,6 +297,11 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             obs = sensors.observe(obs)
             if seen_log is not None and kept >= 0:
                 seen_log[kept] = obs.positions
+        if follower is not None:  # the route's next point as the goal, the route to go as the distance
+            obs = follower.steer(obs)
+            np.copyto(togo, follower.togo)
+            if target_log is not None and kept >= 0:
+                target_log[kept] = obs.goals
         if watched:
             watched = _watch_step(controller, obs, step, k, watch, decisions)
         t0 = clock()
@@ -343,30 +368,39 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   air_velocity=None if air_log is None else air_log[:n_recorded],
                   seen_positions=None if seen_log is None else seen_log[:n_recorded],
                   ellipses=controller.ellipses if watch is not None and isinstance(controller, Explaining) else (),
-                  decisions=decisions)
+                  decisions=decisions, longest_stall=stall.copy(),
+                  routes=tuple(follower.routes) if follower is not None else (),
+                  route_levels=follower.levels if follower is not None else None,
+                  route_replans=follower.replans if follower is not None else None,
+                  targets=None if target_log is None else target_log[:n_recorded])
 
 
-def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: float | None, limit: float):
-    """after_step's packed arrays: goals (N, 2), path, closest, last progress and speeds
-    (N each), then the B_* scalars; and the (2, N) event and in-region flags. Returns the
-    book, its path view and the flags."""
+def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: float | None, limit: float,
+          route_lengths: np.ndarray | None = None):
+    """after_step's packed arrays: goals (N, 2), path, closest, last progress, speeds,
+    route length to go and longest stall (N each), then the B_* scalars; and the (2, N)
+    event and in-region flags. Returns the book, its path, to-go and stall views and the
+    flags."""
     n = len(fleet.radii)
-    book = np.zeros(6 * n + 6)
+    book = np.zeros(BOOK_PER_UAV * n + 6)
     goals = fleet.goals
     book[:2 * n].reshape(n, 2)[:] = goals
     book[5 * n:6 * n] = fleet.speeds
-    # closest: the best distance to the goal so far [m]; last progress (from 0): when each
-    # UAV last beat it by PROGRESS_M [s]
-    book[3 * n:4 * n] = np.hypot(start[:, 0] - goals[:, 0], start[:, 1] - goals[:, 1])
+    # closest: the best distance to the goal so far (along the route when routed) [m]; last
+    # progress (from 0): when each UAV last beat it by PROGRESS_M [s]
+    book[3 * n:4 * n] = np.hypot(start[:, 0] - goals[:, 0], start[:, 1] - goals[:, 1]) if route_lengths is None \
+        else route_lengths
+    book[6 * n:7 * n] = np.nan   # the route length to go: none unless routed (the loop writes it each step)
+    s = BOOK_PER_UAV * n
     w, h = (float(v) for v in world.size)
-    book[6 * n + B_TOLERANCE] = world.goal_tolerance
-    book[6 * n + B_WIDTH], book[6 * n + B_HEIGHT] = w, h
-    book[6 * n + B_PROGRESS] = PROGRESS_M
-    book[6 * n + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
-    book[6 * n + B_LIMIT] = limit
+    book[s + B_TOLERANCE] = world.goal_tolerance
+    book[s + B_WIDTH], book[s + B_HEIGHT] = w, h
+    book[s + B_PROGRESS] = PROGRESS_M
+    book[s + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
+    book[s + B_LIMIT] = limit
     flags = np.zeros((2, n), dtype=np.int64)
     flags[1] = 1  # every UAV starts inside the region
-    return book, book[2 * n:3 * n], flags
+    return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
 
 
 def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):

@@ -45,6 +45,8 @@ class Observation(NamedTuple):
     size: tuple[float, float]  # region width, height [m]
     sensing_range: float = math.inf  # [m] other UAVs farther than this (centre to centre) are not seen
     drag: float = 0.0        # [N s/m] the air's drag on each UAV, whose still-air part the autopilot cancels
+    goal_distance: np.ndarray | None = None  # (N,) [m] how far each goal still is along its route (routes.py:
+    #   ``goals`` are then the route's next points); None: straight from the position to ``goals``
 
 
 class Fleet(NamedTuple):
@@ -66,7 +68,7 @@ class Fleet(NamedTuple):
         n = len(world.uavs)
         return cls(world.dt, np.array([u.radius for u in world.uavs], dtype=float).reshape(n),
                    np.array([u.speed for u in world.uavs], dtype=float).reshape(n), np.full(n, float(mass)),
-                   np.array([u.goal for u in world.uavs], dtype=float).reshape(n, 2), world.obstacle_set, world.size)
+                   np.array([u.goal for u in world.uavs], dtype=float).reshape(n, 2), world.steering_set, world.size)
 
     def observe(self, time: float, positions: np.ndarray, velocities: np.ndarray, active: np.ndarray) -> Observation:
         """The observation at ``time`` [s] of UAVs at these positions [m] and velocities [m/s]."""

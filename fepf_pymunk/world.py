@@ -16,13 +16,20 @@ from scipy.spatial import cKDTree
 from fepf_pymunk.disturbance import Disturbance, parse_disturbance
 from fepf_pymunk.errors import InputError
 from fepf_pymunk import limits
-from fepf_pymunk.obstacle_kinds import KINDS, Circle, ObstacleSpec, PointCloud, Polygon
+from fepf_pymunk.obstacle_kinds import KINDS, Circle, ObstacleSpec, PointCloud, Polygon, Wall, edge_walls
 from fepf_pymunk.schema import Table, read_toml
 
 DEFAULT_GOAL_TOLERANCE = 1.0  # [m]
 
-__all__ = ["Circle", "DEFAULT_GOAL_TOLERANCE", "ObstacleSpec", "PointCloud", "Polygon", "UavSpec", "WorldSpec",
-           "load_world", "parse_world"]
+# How the controllers read a world (docs/model.md, "Clutter"): each a [world] key, the
+# paper's reading first. A routed world ("auto") defaults to the true shapes and to
+# blocking that keeps passages open; every one switches back on its own.
+ROUTES = ("none", "auto")          # none: straight at the goal; auto: a shortest route (routes.py)
+STEERINGS = ("hull", "pieces")     # a concave obstacle steered by as its convex hull, or its convex pieces
+BLOCKINGS = ("paper", "passable")  # symmetric blocking as Sec. 3.2, or never closing a safe passage (blocking.py)
+
+__all__ = ["BLOCKINGS", "Circle", "DEFAULT_GOAL_TOLERANCE", "ObstacleSpec", "PointCloud", "Polygon", "ROUTES",
+           "STEERINGS", "UavSpec", "Wall", "WorldSpec", "load_world", "parse_world"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +39,7 @@ class UavSpec:
     goal: tuple[float, float]   # [m]
     radius: float               # [m]
     speed: float                # velocity limit [m/s]
+    reference_m: float | None = None  # [m] a reference path length (a scenario's optimal length), for reports
 
 
 @dataclass(frozen=True)
@@ -45,11 +53,62 @@ class WorldSpec:
     obstacles: tuple[ObstacleSpec, ...]
     source: str = "<memory>"      # the file it came from, for messages
     disturbance: Disturbance = field(default_factory=Disturbance)  # [wind] and [sensing]: none by default
+    walls: bool = False           # the region's edge is solid: obstacles end with its four Walls
+    route: str = "none"           # ROUTES
+    steering: str = "hull"        # STEERINGS
+    blocking: str = "paper"       # BLOCKINGS
 
     @cached_property
     def obstacle_set(self):
         from fepf_pymunk.obstacles import ObstacleSet
         return ObstacleSet.from_specs(self.obstacles)
+
+    @cached_property
+    def steering_set(self):
+        """What the controllers steer by: ``obstacle_set`` (hulls), or with ``steering =
+        "pieces"`` every concave polygon's convex pieces (``ObstacleSet.parent`` maps each
+        piece to its obstacle)."""
+        if self.steering == "hull":
+            return self.obstacle_set
+        from dataclasses import replace
+
+        from fepf_pymunk.obstacles import ObstacleSet
+        specs, parent = self._pieces
+        return replace(ObstacleSet.from_specs(specs), parent=parent)
+
+    @property
+    def steering_specs(self) -> tuple[ObstacleSpec, ...]:
+        """The specs of ``steering_set``'s entries, in its order."""
+        return self.obstacles if self.steering == "hull" else self._pieces[0]
+
+    @cached_property
+    def _pieces(self):
+        from fepf_pymunk.obstacles import steering_pieces
+        specs, parent = steering_pieces(self.obstacles)
+        return tuple(specs), parent
+
+    def read_as(self, route: str | None = None, steering: str | None = None,
+                blocking: str | None = None) -> "WorldSpec":
+        """The same world read another way: a new ``route`` brings its default steering and
+        blocking (as the world file's keys do) unless they are given too."""
+        from dataclasses import replace
+        if route is None and steering is None and blocking is None:
+            return self
+        route = self.route if route is None else route
+        routed = route != "none"
+        if steering is None:
+            steering = self.steering if route == self.route else ("pieces" if routed else "hull")
+        if blocking is None:
+            blocking = self.blocking if route == self.route else ("passable" if routed else "paper")
+        for value, choices in ((route, ROUTES), (steering, STEERINGS), (blocking, BLOCKINGS)):
+            if value not in choices:
+                raise ValueError(f"{value!r} is not one of {', '.join(choices)}")
+        return replace(self, route=route, steering=steering, blocking=blocking)
+
+    @property
+    def file_obstacles(self) -> tuple[ObstacleSpec, ...]:
+        """The obstacles the world file lists (without the edge walls it adds)."""
+        return tuple(o for o in self.obstacles if not isinstance(o, Wall))
 
     @property
     def max_radius(self) -> float:
@@ -70,6 +129,11 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
     dt = w.number("dt", positive=True)
     max_time = w.number("max_time", positive=True)
     tol = w.number("goal_tolerance", DEFAULT_GOAL_TOLERANCE, positive=True)
+    walls = w.boolean("walls", False)
+    route = w.choice("route", ROUTES, "none")
+    routed = route != "none"
+    steering = w.choice("steering", STEERINGS, "pieces" if routed else "hull")
+    blocking = w.choice("blocking", BLOCKINGS, "passable" if routed else "paper")
     w.finish()
     if dt > max_time:
         raise w.error("dt", f"must not exceed max_time ({max_time:g} s), got {dt:g}")
@@ -82,7 +146,8 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
     largest = limits.MAX_UAV_RADIUS_FRACTION * shorter
     for i, t in enumerate(top.tables("uav")):
         uav = UavSpec(name=t.string("name", f"UAV{i + 1}"), start=t.vec2("start"), goal=t.vec2("goal"),
-                      radius=t.number("radius", positive=True), speed=t.number("speed", positive=True))
+                      radius=t.number("radius", positive=True), speed=t.number("speed", positive=True),
+                      reference_m=t.number("reference_m", None, positive=True, maximum=limits.MAX_COORDINATE_M * 1e3))
         if not limits.MIN_LENGTH_M <= uav.radius <= largest:
             raise t.error("radius", f"must be between {limits.MIN_LENGTH_M:g} m and {largest:g} m "
                                     f"({limits.MAX_UAV_RADIUS_FRACTION:g} of the region's shorter side), "
@@ -95,9 +160,12 @@ def parse_world(data: dict, source: str, default_name: str = "world") -> WorldSp
     obstacles = [_parse_obstacle(t, i) for i, t in enumerate(top.tables("obstacle"))]
     disturbance = parse_disturbance(top, dt, max_time)
     top.finish()
+    if walls:
+        obstacles += edge_walls(size)
 
     world = WorldSpec(name=name, size=size, dt=dt, max_time=max_time, goal_tolerance=tol,
-                      uavs=tuple(uavs), obstacles=tuple(obstacles), source=source, disturbance=disturbance)
+                      uavs=tuple(uavs), obstacles=tuple(obstacles), source=source, disturbance=disturbance,
+                      walls=walls, route=route, steering=steering, blocking=blocking)
     _check_names(world)
     _check_placement(world)
     return world

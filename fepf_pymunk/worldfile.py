@@ -27,14 +27,30 @@ def format_world(world: WorldSpec, header: str = "", notes: dict[str, str] | Non
     lines += ["[world]", f"name = {json.dumps(world.name)}", f"size = {_pair(world.size, digits)}    # [m]",
               f"dt = {world.dt!r}    # control period [s]", f"max_time = {world.max_time!r}    # [s]",
               f"goal_tolerance = {world.goal_tolerance!r}    # [m]"]
+    lines += _reading(world)
     for u in world.uavs:
+        ref = [] if u.reference_m is None else [f"reference_m = {u.reference_m!r}    # [m] reference path length"]
         lines += _entry("uav", u.name, notes, [f"start = {_pair(u.start, digits)}", f"goal = {_pair(u.goal, digits)}",
                                                f"radius = {_num(u.radius, digits)}    # [m]",
-                                               f"speed = {_num(u.speed, digits)}    # [m/s]"])
-    for o in world.obstacles:
+                                               f"speed = {_num(u.speed, digits)}    # [m/s]", *ref])
+    for o in world.file_obstacles:
         lines += _entry("obstacle", o.name, notes, [_shape(o, digits)])
     lines += _disturbance(world)
     return "\n".join(lines) + "\n"
+
+
+def _reading(world: WorldSpec) -> list[str]:
+    """The [world] keys of the edge walls and of how controllers read the world, where
+    they differ from their defaults (the defaults of steering and blocking follow route)."""
+    routed = world.route != "none"
+    lines = ["walls = true    # the region's edge is a wall"] if world.walls else []
+    if routed:
+        lines.append(f'route = "{world.route}"')
+    if world.steering != ("pieces" if routed else "hull"):
+        lines.append(f'steering = "{world.steering}"')
+    if world.blocking != ("passable" if routed else "paper"):
+        lines.append(f'blocking = "{world.blocking}"')
+    return lines
 
 
 def _disturbance(world: WorldSpec) -> list[str]:

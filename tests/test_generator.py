@@ -38,7 +38,7 @@ def test_generated_worlds_follow_the_protocol():
         assert dist.min() >= s.goal_clearance - 1e-6  # no GNRON
         for k in range(6):
             for m in range(k + 1, 6):
-                assert hull_gap(world, k, m) >= s.min_obstacle_gap - 1e-6  # no symmetric blocking
+                assert hull_gap(world.obstacles, world.obstacle_set, k, m) >= s.min_obstacle_gap - 1e-6  # no blocking
 
 
 def test_bad_generator_arguments(tmp_path):

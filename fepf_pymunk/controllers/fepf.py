@@ -13,8 +13,9 @@ import numpy as np
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair, blocking_pairs
 from fepf_pymunk.controllers.fields import (KIND_MERGED, KIND_UAV, Interactions, blocking_users,
-                                            field_to_force, find_interactions, goal_fade, total_field)
-from fepf_pymunk.controllers.kernel import PER_CALL_DRAG, PER_CALL_SENSING, KernelData, fepf_forces
+                                            field_to_force, find_interactions, static_fade, total_field)
+from fepf_pymunk.controllers.kernel import (F_TOGO, PER_CALL_DRAG, PER_CALL_FLAGS, PER_CALL_SENSING, KernelData,
+                                            fepf_forces)
 from fepf_pymunk.fuzzy import MamdaniFIS
 from fepf_pymunk.geometry import norm2
 from fepf_pymunk.genome import attractive_fis, influence_range, repulsive_fis
@@ -24,9 +25,11 @@ from fepf_pymunk.world import WorldSpec
 
 
 def fis_inputs_attractive(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-    """GOALDIST = centre-to-goal distance minus the UAV's radius; VELDIFF = the speed of
-    the UAV relative to its (static) goal."""
-    goal = np.maximum(norm2(obs.goals - obs.positions) - obs.radii, 0.0)
+    """GOALDIST = centre-to-goal distance (along the route when the flight is routed:
+    ``Observation.goal_distance``) minus the UAV's radius; VELDIFF = the speed of the UAV
+    relative to its (static) goal."""
+    to_goal = norm2(obs.goals - obs.positions) if obs.goal_distance is None else obs.goal_distance
+    goal = np.maximum(to_goal - obs.radii, 0.0)
     return goal, norm2(obs.velocities)
 
 
@@ -40,6 +43,7 @@ class Fepf:
     name: str = "fepf"
     params: FepfParams | None = field(default=None, repr=False, compare=False)
     kernel: KernelData | None = field(default=None, repr=False, compare=False)  # compiled step for this world
+    passable: bool = False       # blocking that never covers a UAV's line to its goal (world.blocking)
 
     @classmethod
     def build(cls, world: WorldSpec, params: FepfParams, name: str = "fepf",
@@ -48,12 +52,14 @@ class Fepf:
         pairs = blocking_pairs(world, 2 * (world.max_radius + tau)) if symmetric_blocking else ()
         fis1, reach = attractive_fis(params.genome), influence_range(params.genome)
         fis2 = repulsive_fis(params.genome, params.design.repulsive_max)
-        kernel = KernelData.build(world.obstacle_set, fis1, fis2, reach, tau, pairs, world.max_radius,
-                                  capacity=len(world.uavs), goal_fade=params.design.goal_fade)
-        return cls(fis1, fis2, reach, tau, pairs, name, params, kernel)
+        passable = world.blocking == "passable"
+        kernel = KernelData.build(world.steering_set, fis1, fis2, reach, tau, pairs, world.max_radius,
+                                  capacity=len(world.uavs), goal_fade=params.design.goal_fade, passable=passable)
+        return cls(fis1, fis2, reach, tau, pairs, name, params, kernel, passable)
 
     def interactions(self, obs: Observation) -> Interactions:
-        return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking)
+        return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking,
+                                 passable=self.passable)
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """The compiled step (controllers/kernel.py) over the obstacles the controller was
@@ -70,8 +76,13 @@ class Fepf:
         out = np.empty((n, 2))
         k.per_call[PER_CALL_SENSING] = obs.sensing_range   # the constants a call sets from its observation
         k.per_call[PER_CALL_DRAG] = obs.drag
+        routed = obs.goal_distance is not None
+        k.per_call[PER_CALL_FLAGS] = k.flags | (F_TOGO if routed else 0)
+        tables = k.tables if n <= k.capacity else k.larger_tables(n)
+        if routed:
+            k.togo(tables, n)[:] = obs.goal_distance
         fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
-                    obs.active, k.tables if n <= k.capacity else k.larger_tables(n), out)
+                    obs.active, tables, out)
         return out
 
     def reference(self, obs: Observation) -> np.ndarray:
@@ -81,9 +92,14 @@ class Fepf:
         m_a = self.fis1(goal, vel)
         inter = self.interactions(obs)
         m_r = np.maximum(self.fis2(inter.clearance, inter.angdiff), 0.0)
-        if self.params is not None and self.params.design.goal_fade:
-            m_r = m_r * goal_fade(obs, inter, self.threshold)
+        fade = static_fade(obs, inter, self.threshold, self.goal_fade)
+        if fade is not None:
+            m_r = m_r * fade
         return field_to_force(obs, total_field(obs, m_a, inter, m_r, rotated=True))
+
+    @property
+    def goal_fade(self) -> bool:
+        return self.params is not None and self.params.design.goal_fade
 
     @property
     def ellipses(self) -> tuple:
@@ -93,7 +109,7 @@ class Fepf:
         """step.Explaining: the blocking pairs some UAV steers by as one ellipse, and the
         followed UAV's rules (None when it has parked)."""
         merged = tuple(b for b, pair in enumerate(self.blocking)
-                       if len(blocking_users(obs, pair, self.reach, self.threshold)[0]))
+                       if len(blocking_users(obs, pair, self.reach, self.threshold, self.passable)[0]))
         rules = self.explain(obs, follow) if follow is not None and obs.active[follow] else None
         return Decisions(merged, rules)
 
@@ -105,8 +121,9 @@ class Fepf:
         rows = np.flatnonzero(inter.uav == uav)
         w2 = self.fis2.fire(inter.clearance[rows], inter.angdiff[rows])
         m_r = np.maximum(self.fis2(inter.clearance[rows], inter.angdiff[rows]), 0.0)
-        if self.params is not None and self.params.design.goal_fade:
-            m_r = m_r * goal_fade(obs, inter, self.threshold)[rows]
+        fade = static_fade(obs, inter, self.threshold, self.goal_fade)
+        if fade is not None:
+            m_r = m_r * fade[rows]
         texts1 = self.fis1.rule_texts("the attractive magnitude")
         texts2 = self.fis2.rule_texts("the repulsive magnitude")
         obstacles = []

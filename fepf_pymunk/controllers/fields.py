@@ -17,7 +17,8 @@ from scipy.spatial import cKDTree
 
 from fepf_pymunk.controllers.base import Observation, steer_force, unit
 from fepf_pymunk.controllers.blocking import BlockingPair
-from fepf_pymunk.geometry import DENSE_PAIRS, norm2
+from fepf_pymunk.ellipse import segment_meets_at
+from fepf_pymunk.geometry import DENSE_PAIRS, norm2, segment_disc_distance_at, segment_hull_distance_at
 
 ALPHA = math.pi / 4       # [rad] EPF rotation angle (Algorithm 1)
 STILL_MPS = 1e-3          # [m/s] below this speed a UAV's heading is its goal direction
@@ -84,7 +85,7 @@ def _rotate_many(v, sign, cos_a, sin_a, out):
 
 
 def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
-                      blocking: tuple[BlockingPair, ...] = ()) -> Interactions:
+                      blocking: tuple[BlockingPair, ...] = (), passable: bool = False) -> Interactions:
     """Every active UAV's obstacles (other active UAVs, static hulls, merged ellipses) whose
     clearance is below ``reach`` [m], in a canonical order (so sums are bit-reproducible)."""
     act = np.flatnonzero(obs.active)
@@ -131,7 +132,7 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
         # a merged ellipse reaches beyond both enclosing circles: it can be in reach when no
         # single obstacle is, so blocking is decided even when no candidate pair was found
         if blocking:
-            i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking)
+            i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking, passable)
             if extra is not None:
                 ei, ek, ed, ep = extra
                 parts_i.append(ei); parts_j.append(ek); parts_k.append(np.full(len(ei), KIND_MERGED))
@@ -166,10 +167,11 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
     return Interactions(i, j, kind, np.maximum(clearance, 0.0), toward, angdiff, sign)
 
 
-def blocking_users(obs: Observation, pair: BlockingPair, reach: float, threshold: float):
+def blocking_users(obs: Observation, pair: BlockingPair, reach: float, threshold: float, passable: bool = False):
     """UAVs for which ``pair`` counts as one ellipse: they cannot pass its gap safely
-    (gap < 2 (radius + threshold)), are outside the ellipse and have it within reach.
-    Returns their indices, clearances to the ellipse and its nearest points."""
+    (gap < 2 (radius + threshold)), are outside the ellipse and have it within reach (and,
+    ``passable``, their line to their goal does not meet it: blocking.py). Returns their
+    indices, clearances to the ellipse and its nearest points."""
     r = obs.radii
     act = np.flatnonzero(obs.active)
     cand = act[pair.gap < 2 * (r[act] + threshold)]
@@ -181,15 +183,23 @@ def blocking_users(obs: Observation, pair: BlockingPair, reach: float, threshold
         return cand, np.zeros(0), np.zeros((0, 2))
     dist, near = pair.ellipse.nearest(obs.positions[cand])
     use = (dist > r[cand]) & (dist - r[cand] < reach)
+    if passable and use.any():
+        e = pair.ellipse
+        c, s = float(np.cos(e.angle)), float(np.sin(e.angle))  # as the kernel packs them
+        for m in np.flatnonzero(use):
+            i = cand[m]
+            if segment_meets_at(obs.positions[i, 0], obs.positions[i, 1], obs.goals[i, 0], obs.goals[i, 1],
+                                e.center[0], e.center[1], e.semi_major, e.semi_minor, c, s):
+                use[m] = False
     return cand[use], dist[use] - r[cand[use]], near[use]
 
 
-def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
+def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking, passable=False):
     """Swap the two obstacles of each blocking pair for their ellipse, for its users."""
     drop = np.zeros(len(i), dtype=bool)
     ei, ek, ed, ep = [], [], [], []
     for b, pair in enumerate(blocking):  # a handful of pairs per world, each vectorised over UAVs
-        users, clearance, near = blocking_users(obs, pair, reach, threshold)
+        users, clearance, near = blocking_users(obs, pair, reach, threshold, passable)
         if not len(users):
             continue
         drop |= np.isin(i, users) & ((k == pair.first) | (k == pair.second))
@@ -197,6 +207,56 @@ def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking):
     keep = ~drop
     extra = (np.concatenate(ei), np.concatenate(ek), np.concatenate(ed), np.concatenate(ep)) if ei else None
     return i[keep], k[keep], d[keep], point[keep], extra
+
+
+def line_fade(obs: Observation, inter: Interactions, threshold: float) -> np.ndarray:
+    """The route's fade of every interaction row (docs/model.md, "Clutter"): in a routed
+    flight a static obstacle pushes only clip(1 - c / tau, 0, 1) of its push, c the exact
+    gap the UAV's disc would keep from it flying the straight line to its goal (its
+    route's next point, which the route layer keeps r + tau clear of every obstacle). On
+    its route nothing static pushes; pushed off it, what the line now passes close to
+    pushes back. The goal fade with the exact gap of the line instead of its bound."""
+    static = inter.kind == KIND_STATIC
+    fade = np.ones(len(inter))
+    if static.any():
+        rows = np.flatnonzero(static)
+        fade[rows] = _line_fade_many(np.ascontiguousarray(obs.positions, dtype=float),
+                                     np.ascontiguousarray(obs.goals, dtype=float), obs.radii,
+                                     inter.uav[rows].astype(np.int64), inter.other[rows].astype(np.int64),
+                                     obs.obstacles.rows[0], obs.obstacles.rows[1], obs.obstacles.circle_center,
+                                     obs.obstacles.circle_radius, obs.obstacles.hulls.a, obs.obstacles.hulls.b,
+                                     float(threshold))
+    return fade
+
+
+@njit(cache=True, _nrt=False)
+def line_fade_at(line_gap, threshold):
+    """clip(1 - c / tau, 0, 1) for the gap c [m] of the line to the goal (``line_fade``)."""
+    return min(max(1.0 - line_gap / threshold, 0.0), 1.0)
+
+
+@njit(cache=True)
+def _line_fade_many(pos, goals, radii, uav, other, circle_row, poly_row, centres, circle_radii, hull_a, hull_b,
+                    threshold):
+    out = np.empty(uav.shape[0])
+    for m in range(uav.shape[0]):
+        i, k = uav[m], other[m]
+        if circle_row[k] >= 0:
+            c = circle_row[k]
+            d = segment_disc_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], centres[c, 0],
+                                         centres[c, 1], circle_radii[c])
+        else:
+            d = segment_hull_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], hull_a, hull_b, poly_row[k])
+        out[m] = line_fade_at(d - radii[i], threshold)
+    return out
+
+
+def static_fade(obs: Observation, inter: Interactions, threshold: float, goal_fade_on: bool) -> np.ndarray | None:
+    """The fade of a step's pushes, or None for none: the route's line fade in a routed
+    flight, else the goal fade when the design has it."""
+    if obs.goal_distance is not None:
+        return line_fade(obs, inter, threshold)
+    return goal_fade(obs, inter, threshold) if goal_fade_on else None
 
 
 def goal_fade(obs: Observation, inter: Interactions, threshold: float) -> np.ndarray:

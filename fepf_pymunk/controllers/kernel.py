@@ -31,10 +31,11 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S, autopilot_at
-from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS, desired_velocity_at, goal_fade_at, rotate_at
-from fepf_pymunk.ellipse import nearest_at
+from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS, desired_velocity_at, goal_fade_at, line_fade_at, rotate_at
+from fepf_pymunk.ellipse import nearest_at, segment_meets_at
 from fepf_pymunk.fuzzy import PACKED_WIDTH, MamdaniFIS, infer_at
-from fepf_pymunk.geometry import PREFILTER, disc_surface_at, hull_surface_at
+from fepf_pymunk.geometry import (PREFILTER, disc_surface_at, hull_surface_at, segment_disc_distance_at,
+                                  segment_hull_distance_at)
 from fepf_pymunk.obstacles import ObstacleSet
 
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
@@ -48,8 +49,11 @@ C_BOUND_ROW, C_GRID_START, C_GRID_ITEMS = range(13, 16)  # where the enclosing c
 C_GOAL_FADE = 16  # 1.0: fade static obstacles' pushes where the line to the goal keeps clear (fields.goal_fade)
 C_SENSING = 17    # [m] other UAVs beyond this centre distance are not seen (Observation.sensing_range)
 C_DRAG = 18       # [N s/m] the air's drag the autopilot cancels for its own motion (Observation.drag)
-PER_CALL_SENSING, PER_CALL_DRAG = 0, 1  # KernelData.per_call: C_SENSING and C_DRAG, adjacent
-N_CONSTS = 19
+C_FLAGS = 19      # bits: F_TOGO, the goal distances are the scratch's first N floats (Observation.goal_distance);
+#                   F_PASSABLE, a UAV whose line to its goal meets a pair's ellipse does not use it (blocking.py)
+F_TOGO, F_PASSABLE = 1, 2
+PER_CALL_SENSING, PER_CALL_DRAG, PER_CALL_FLAGS = 0, 1, 2  # KernelData.per_call: C_SENSING .. C_FLAGS, adjacent
+N_CONSTS = 20
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -123,7 +127,7 @@ def scratch_counts(n_uavs, n_pairs):
     """Floats and integers of scratch one step needs for ``n_uavs`` UAVs and ``n_pairs``
     blocking pairs (their layout: ``fepf_forces``)."""
     n1 = max(n_uavs, 1)
-    return 8 * n_uavs + 3 * n_pairs * n_uavs + n1 + 2, 3 * n1 + 4 * n_uavs + 17 + n_pairs * n_uavs
+    return 9 * n_uavs + 3 * n_pairs * n_uavs + n1 + 2, 3 * n1 + 4 * n_uavs + 17 + n_pairs * n_uavs
 
 
 def scratch_size(n_uavs: int, n_pairs: int) -> int:
@@ -156,7 +160,8 @@ class KernelData:
     obstacles: ObstacleSet
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
     capacity: int       # UAVs the scratch in ``tables`` has room for
-    per_call: np.ndarray  # a view of the constants each call sets from its observation: sensing range, drag
+    per_call: np.ndarray  # a view of the constants each call sets from its observation: sensing range, drag, flags
+    flags: int = 0        # the static bits of C_FLAGS (F_PASSABLE)
 
     def larger_tables(self, n_uavs: int) -> np.ndarray:
         """A copy of ``tables`` with scratch for ``n_uavs``, for a call with more UAVs than
@@ -168,7 +173,7 @@ class KernelData:
     def build(cls, obstacles: ObstacleSet, fis1: MamdaniFIS, fis2: MamdaniFIS, reach: float, threshold: float,
               blocking, max_radius: float, capacity: int = 0, alpha: float = ALPHA,
               response_time: float = RESPONSE_TIME_S, max_accel: float = MAX_ACCEL,
-              still: float = STILL_MPS, goal_fade: bool = False) -> "KernelData":
+              still: float = STILL_MPS, goal_fade: bool = False, passable: bool = False) -> "KernelData":
         circle_row, poly_row = obstacles.rows
         kind = np.zeros((len(obstacles), 2), dtype=np.int64)  # obstacle k: X_IS_CIRCLE, X_ROW
         kind[:, X_IS_CIRCLE] = circle_row >= 0
@@ -192,13 +197,20 @@ class KernelData:
         consts[C_GOAL_FADE] = float(goal_fade)
         consts[C_SENSING] = math.inf
         consts[C_DRAG] = 0.0
+        flags = F_PASSABLE if passable else 0
+        consts[C_FLAGS] = flags
         params = np.vstack([pack_fuzzy(fis1, fis2), consts])
         discs = np.concatenate([circles, bound])                 # circles, then every enclosing circle
         hulls = np.stack([hull_a, hull_b])                       # edge starts, edge ends
         index = np.concatenate([kind.ravel(), start, items])
         tables = pack_tables(params, discs, hulls, ell, index, capacity)
         row = int(tables[H_PARAMS]) + CONST_ROW * PARAM_COLS
-        return cls(obstacles, tables, capacity, tables[row + C_SENSING:row + C_DRAG + 1])
+        return cls(obstacles, tables, capacity, tables[row + C_SENSING:row + C_FLAGS + 1], flags)
+
+    def togo(self, tables: np.ndarray, n: int) -> np.ndarray:
+        """Where a call's goal distances go in ``tables`` (the scratch's first ``n`` floats)."""
+        at = int(tables[H_SCRATCH])
+        return tables[at:at + n]
 
 
 
@@ -231,10 +243,11 @@ def infer_many(x1, x2, params, system):
 
 
 @njit(cache=True, _nrt=False)
-def _attraction(pos, vel, radii, goals, active, params, still, heading, goal_dir, field, speed):
+def _attraction(pos, vel, radii, goals, active, params, still, heading, goal_dir, field, speed, togo, routed):
     """Every UAV's speed, goal direction, heading (its velocity's, or the goal's when
     still: fields.headings) and attractive field m_a (goal direction), m_a = FIS-1(GOALDIST,
-    VELDIFF) (Eq. 6). Returns the number of active UAVs and their largest radius."""
+    VELDIFF) (Eq. 6), GOALDIST from the route's length to go when ``routed``. Returns the
+    number of active UAVs and their largest radius."""
     r_max = 0.0
     n_act = 0
     for i in range(pos.shape[0]):
@@ -250,7 +263,7 @@ def _attraction(pos, vel, radii, goals, active, params, still, heading, goal_dir
             heading[i, 0], heading[i, 1] = goal_dir[i, 0], goal_dir[i, 1]
         m_a = 0.0
         if active[i]:
-            m_a = _fis(max(gn - radii[i], 0.0), sp, params, SYSTEM_1)
+            m_a = _fis(max((togo[i] if routed else gn) - radii[i], 0.0), sp, params, SYSTEM_1)
             n_act += 1
             r_max = max(r_max, radii[i])
         field[i, 0], field[i, 1] = m_a * goal_dir[i, 0], m_a * goal_dir[i, 1]
@@ -258,10 +271,11 @@ def _attraction(pos, vel, radii, goals, active, params, still, heading, goal_dir
 
 
 @njit(cache=True, _nrt=False)
-def _blocking_users(pos, radii, active, ell, reach, threshold, user, nearest):
+def _blocking_users(pos, radii, active, goals, ell, reach, threshold, passable, user, nearest):
     """Symmetric blocking (fields.blocking_users): ``user[b, i]`` = 1 when active UAV i
-    cannot pass pair b's gap safely, is outside its ellipse and has it within reach;
-    ``nearest[b, i]`` then holds its clearance to the ellipse and the nearest point."""
+    cannot pass pair b's gap safely, is outside its ellipse and has it within reach (and,
+    when ``passable``, its line to its goal does not meet the ellipse); ``nearest[b, i]``
+    then holds its clearance to the ellipse and the nearest point."""
     user[:] = 0
     for b in range(ell.shape[0]):
         for i in range(pos.shape[0]):
@@ -273,6 +287,10 @@ def _blocking_users(pos, radii, active, ell, reach, threshold, user, nearest):
             dist, qx, qy = nearest_at(pos[i, 0], pos[i, 1], ell[b, E_CX], ell[b, E_CY], ell[b, E_SEMI_MAJOR],
                                       ell[b, E_SEMI_MINOR], ell[b, E_COS], ell[b, E_SIN])
             if dist > radii[i] and dist - radii[i] < reach:
+                if passable and segment_meets_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], ell[b, E_CX],
+                                                 ell[b, E_CY], ell[b, E_SEMI_MAJOR], ell[b, E_SEMI_MINOR],
+                                                 ell[b, E_COS], ell[b, E_SIN]):
+                    continue
                 user[b, i] = 1
                 nearest[b, i, 0], nearest[b, i, 1], nearest[b, i, 2] = dist - radii[i], qx, qy
 
@@ -368,6 +386,15 @@ def _obstacle_surface(px, py, discs, hulls, index, k):
 
 
 @njit(cache=True, _nrt=False)
+def _line_distance(px, py, qx, qy, discs, hulls, index, k):
+    """Distance from the segment p-q to static obstacle k's steering shape."""
+    row = int(index[2 * k + X_ROW])
+    if index[2 * k + X_IS_CIRCLE] == 1.0:
+        return segment_disc_distance_at(px, py, qx, qy, discs[row, D_X], discs[row, D_Y], discs[row, D_R])
+    return segment_hull_distance_at(px, py, qx, qy, hulls[0], hulls[1], row)
+
+
+@njit(cache=True, _nrt=False)
 def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params, fade):
     """One interaction: direction to the obstacle point, Algorithm 1's sign (the faster of
     the two decides), FIS-2's magnitude times ``fade`` (1, or the goal fade); adds m_r R
@@ -395,10 +422,12 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
 def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params):
     """The pushes of the static obstacles in reach of UAV i, by index (the obstacle grid
     pre-selects, the exact clearance decides); the two of a blocking pair it sees as one
-    ellipse are left out (the ellipse pushes instead)."""
+    ellipse are left out (the ellipse pushes instead). Each push fades by the route's line
+    fade in a routed flight (fields.line_fade), else by the goal fade of the safe design."""
     xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
     reach, threshold = consts[C_REACH], consts[C_THRESHOLD]
-    goal_fade = consts[C_GOAL_FADE] == 1.0
+    routed = (int(consts[C_FLAGS]) & F_TOGO) != 0
+    goal_fade = consts[C_GOAL_FADE] == 1.0 and not routed
     goal_dist = math.hypot(goals[i, 0] - xi, goals[i, 1] - yi) if goal_fade else 0.0
     n_obstacles = discs.shape[0] - int(consts[C_BOUND_ROW])
     bound = discs[int(consts[C_BOUND_ROW]):]
@@ -433,6 +462,9 @@ def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, inde
             if goal_fade:  # the clearance the UAV would have at its goal, as the reference measures it
                 g_surf, _, _ = _obstacle_surface(goals[i, 0], goals[i, 1], discs, hulls, index, k)
                 fade = goal_fade_at(max(d, 0.0), g_surf - ri, goal_dist, threshold)
+            elif routed:   # the gap of the straight line to the route's point
+                fade = line_fade_at(_line_distance(xi, yi, goals[i, 0], goals[i, 1], discs, hulls, index, k) - ri,
+                                    threshold)
             _push(acc, d, tx, ty, xi, yi, ri, heading[i, 0], heading[i, 1], speed[i], False, 0.0, 0.0, 0.0,
                   consts[C_COS], consts[C_SIN], params, fade)
 
@@ -466,18 +498,22 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.larger_tables)")
     fwork = tables[int(start[5]):int(start[5]) + n_float]
     iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
-    work = fwork[:8 * n].reshape((4, n, 2))
+    togo = fwork[:n]
+    work = fwork[n:9 * n].reshape((4, n, 2))
     heading, goal_dir, field, speed = work[0], work[1], work[2], work[3, :, 0]
-    e_work = fwork[8 * n:8 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))
-    near_d = fwork[8 * n + 3 * n_pairs * n:8 * n + 3 * n_pairs * n + n1]
-    acc = fwork[8 * n + 3 * n_pairs * n + n1:]
+    e_work = fwork[9 * n:9 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))
+    near_d = fwork[9 * n + 3 * n_pairs * n:9 * n + 3 * n_pairs * n + n1]
+    acc = fwork[9 * n + 3 * n_pairs * n + n1:]
     cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
     user = iwork[3 * n1 + 4 * n + 17:].reshape((n_pairs, n))
     consts = params[CONST_ROW]
     reach = consts[C_REACH]
 
-    n_act, r_max = _attraction(pos, vel, radii, goals, active, params, consts[C_STILL], heading, goal_dir, field, speed)
-    _blocking_users(pos, radii, active, ell, reach, consts[C_THRESHOLD], user, e_work)
+    flags = int(consts[C_FLAGS])
+    n_act, r_max = _attraction(pos, vel, radii, goals, active, params, consts[C_STILL], heading, goal_dir, field, speed,
+                               togo, (flags & F_TOGO) != 0)
+    _blocking_users(pos, radii, active, goals, ell, reach, consts[C_THRESHOLD], (flags & F_PASSABLE) != 0, user,
+                    e_work)
     window = reach + 2 * r_max
     window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < reach decides
     xmin, ymin, ucell, unx, uny = _uav_grid_shape(pos, active, n_act, window)

@@ -84,7 +84,8 @@ class OrcaSpace:
             self.sim.add_agent(tuple(map(float, u.start)), params.neighbor_dist, params.max_neighbors,
                                params.time_horizon, params.time_horizon_obst, float(self.orca_radii[i]),
                                float(u.speed), (0.0, 0.0))
-        self.polygons = [inflate(_polygon(o), params.threshold / 2) for o in world.obstacles]
+        # what ORCA steers by: the hulls, or the convex pieces of the true shapes (world.steering)
+        self.polygons = [inflate(_polygon(o), params.threshold / 2) for o in world.steering_specs]
         for poly in self.polygons:
             self.sim.add_obstacle([tuple(map(float, p)) for p in poly])
         self.sim.process_obstacles()
@@ -99,7 +100,9 @@ class OrcaSpace:
         self._steps = 0
         self.orca_seconds = 0.0    # do_step alone [s], for benchmarks
         self.binding_seconds = 0.0  # preferred velocities in, do_step, states out [s]
-        self._build_corners()
+        self.corners, self.corner_graph = np.zeros((0, 2)), np.zeros((0, 0))
+        if params.plan_routes:
+            self._build_corners()
 
     # --- the route around obstacles ----------------------------------------------------
     def _build_corners(self) -> None:
@@ -122,7 +125,8 @@ class OrcaSpace:
 
     def waypoint(self, i: int, goal: np.ndarray) -> np.ndarray:
         """Where UAV i should head: its goal if visible, else the next corner of a shortest
-        path to it through the inflated corners."""
+        path to it through the inflated corners (ORCA's own route, for worlds that are not
+        routed: a routed world's route layer gives every controller its next point)."""
         p = self.positions[i]
         r = float(self.orca_radii[i])
         if not self.params.plan_routes or not len(self.corners) or self._visible(p, goal, r):
@@ -232,11 +236,19 @@ class OrcaPilot:
         return self.params.threshold
 
     def make_engine(self, world: WorldSpec) -> OrcaSpace:
-        self.engine = OrcaSpace(world, self.params)
+        from dataclasses import replace
+        params = self.params if world.route == "none" else replace(self.params, plan_routes=False)
+        self.engine = OrcaSpace(world, params)
         self._routes = {}  # UAV -> (when planned [s], waypoint)
         return self.engine
 
     def __call__(self, obs) -> np.ndarray:
+        if obs.goal_distance is not None:   # routed (routes.py): full speed at the route's next point
+            d = obs.goals - obs.positions
+            dist = np.hypot(d[:, 0], d[:, 1])
+            speed = np.minimum(obs.speeds, obs.goal_distance / obs.dt)   # do not overshoot the goal
+            pref = d * (speed / np.where(dist > 1e-9, dist, np.inf))[:, None]
+            return np.where(obs.active[:, None], pref, 0.0)
         pref = np.zeros_like(obs.positions)
         if self._routes is None:
             self._routes = {}

@@ -9,7 +9,8 @@ import numpy as np
 from fepf_pymunk.controllers.base import Observation
 from fepf_pymunk.controllers.blocking import BlockingPair
 from fepf_pymunk.geometry import norm2
-from fepf_pymunk.controllers.fields import field_to_force, find_interactions, total_field
+from fepf_pymunk.controllers.fields import field_to_force, find_interactions, line_fade, total_field
+from fepf_pymunk.thresholds import Uncertainty
 
 K_ATTRACTIVE = 1.0        # k_a: with n_a = 1 the attraction is 1, i.e. full speed
 N_ATTRACTIVE = 1.0        # n_a
@@ -47,5 +48,8 @@ class PotentialField:
 
     def __call__(self, obs: Observation) -> np.ndarray:
         inter = find_interactions(obs, self.d_o, threshold=self.threshold, blocking=self.blocking)
-        field = total_field(obs, self.attractive(obs), inter, self.repulsive(inter.clearance), self.rotated)
+        repulsive = self.repulsive(inter.clearance)
+        if obs.goal_distance is not None:   # routed: static obstacles push as the line to the route's point nears them
+            repulsive = repulsive * line_fade(obs, inter, self.threshold or Uncertainty().tau1)
+        field = total_field(obs, self.attractive(obs), inter, repulsive, self.rotated)
         return field_to_force(obs, field)

@@ -1,0 +1,607 @@
+"""Routes through clutter for every controller: a visibility graph over the obstacles
+inflated by a UAV's radius plus the safety threshold, a shortest-path tree to each UAV's
+goal, and a follower that gives each UAV, every control step, the farthest point of its
+route it can see.
+
+Why: a potential field has no memory and no map. A UAV whose goal is behind a wall, in
+another room or at the end of a maze presses against the wall in a local minimum, and no
+tuning of the fields changes that. A route does: the controller is attracted to a point
+it can reach in a straight line, and the fields do what they are good at, keeping UAVs
+apart and off the walls on the way.
+
+The graph (``RouteGraph``): the true shapes grown by ``delta`` (mitred corners, then
+simplified by a tolerance ``s`` after growing by ``delta + s``, which keeps every point of
+the grown boundary between ``delta`` and ``delta + 2 s`` from the obstacles and turns a
+grid map's staircases into straight edges); its convex corners inside the region are the
+nodes; two corners are joined when the segment between them is tangent to the grown
+shapes at both ends (only such segments lie on shortest paths) and keeps ``delta`` from
+every obstacle (``clearance.segment_clear``, exact). Chosen by measurement over a grid
+search (docs/clutter.md): exact, no resolution to choose, and small (a 256 x 256 map of
+the benchmark's kind has a few thousand corners).
+
+The plan (``RoutePlan``): for each UAV, a shortest-path tree from its goal over the graph
+(Dijkstra from the corners the goal sees), so the best next corner from *anywhere* is the
+visible corner minimising distance plus distance-to-go, found by testing corners in the
+order of that key (the first visible one is the best). A UAV whose start and goal do not
+connect with ``delta = r + tau`` is planned again with ``r + tau / 2``, then ``r`` plus a
+margin (``ROUTE_LEVELS``): a corridor narrower than the safe gap is flown rather than
+refused, and the report says which level each UAV flew.
+
+The follower (``RouteFollower``, one per flight, compiled): each step every UAV's target
+moves on to the next corner of its tree as soon as that corner is visible; the target is
+checked every ``CHECK_EVERY_S``, and the UAV replans from where it is when the target is
+hidden (it was pushed off its route) or when it made no progress along its route for
+``STUCK_S``. What the controller sees: the target as its goal and the route length still
+to go as its distance to the goal (``step.Observation.goal_distance``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit, prange
+
+from fepf_pymunk.clearance import Clearance, point_clearance, segment_clear
+from fepf_pymunk.geometry import following, preceding
+
+if TYPE_CHECKING:
+    from fepf_pymunk.world import WorldSpec
+
+ROUTE_LEVELS = (1.0, 0.5, 0.0)  # plan with delta = r + f tau for f in turn, until start and goal connect
+ROUTE_MARGIN_M = 0.1            # [m] added to every level's delta: the last level still keeps this
+SIMPLIFY_FRACTION = 0.1         # the grown shapes are simplified by this fraction of delta ...
+SIMPLIFY_MAX_M = 0.5            # ... at most this many metres
+MITRE_LIMIT = 2.0               # grown corners sharper than this are bevelled (shapely's mitre limit)
+CIRCLE_QUAD_SEGMENTS = 4        # a grown circle is a polygon of 4 x this many sides, circumscribed
+VISIBILITY_RAMP = 2.0           # a segment from a point closer than delta may stay that close this many
+#                                 times the shortfall along its length (then it must keep delta)
+CHECK_EVERY_S = 0.5             # [s] how often a UAV checks that its target is still visible
+STUCK_S = 5.0                   # [s] without progress along the route: replan
+PROGRESS_M = 1.0                # [m] what counts as progress along a route
+TIGHT = 1.0 - 1e-9              # clearance tests of points that lie on the grown boundary keep this slack
+
+NO_ROUTE, GOAL, UNREACHED = -3, -1, -2   # a tree's successor codes: the goal itself, not reached
+
+
+# ---------------------------------------------------------------------------- the graph
+@dataclass(frozen=True)
+class RouteGraph:
+    """The visibility graph of one world at one clearance."""
+
+    delta: float              # [m] every corner and edge keeps this from every obstacle
+    corners: np.ndarray       # (V, 2) [m]
+    neighbours: np.ndarray    # (V, 4) the corner's two neighbours on its grown ring (for tangency)
+    indptr: np.ndarray        # (V + 1,) CSR of the undirected edges
+    indices: np.ndarray       # (2 E,)
+    weights: np.ndarray       # (2 E,) [m] lengths
+    clearance: Clearance      # the true shapes, for the clearance tests
+
+    @property
+    def size(self) -> int:
+        return len(self.corners)
+
+    @classmethod
+    def build(cls, world: "WorldSpec", delta: float, clearance: Clearance,
+              simplify: float | None = None) -> "RouteGraph":
+        s = min(SIMPLIFY_MAX_M, SIMPLIFY_FRACTION * delta) if simplify is None else simplify
+        corners, neighbours = grown_corners(world, delta, s)
+        corners, neighbours = _keep_clear(corners, neighbours, delta, clearance)
+        a, b = visible_pairs(corners, neighbours, delta * TIGHT, clearance)
+        length = np.hypot(*(corners[a] - corners[b]).T) if len(a) else np.zeros(0)
+        from scipy.sparse import coo_matrix
+        v = len(corners)
+        m = coo_matrix((np.concatenate([length, length]), (np.concatenate([a, b]), np.concatenate([b, a]))),
+                       shape=(v, v)).tocsr()
+        m.sort_indices()
+        return cls(float(delta), corners, neighbours, m.indptr.astype(np.int64), m.indices.astype(np.int64),
+                   m.data.astype(float), clearance)
+
+
+def grown_corners(world: "WorldSpec", delta: float, simplify: float) -> tuple[np.ndarray, np.ndarray]:
+    """The convex corners of the world's obstacles grown by ``delta`` (shapely: each true
+    shape grown by ``delta + simplify`` with mitred joins, their union, simplified by
+    ``simplify``) and each corner's two ring neighbours: (V, 2) and (V, 4)."""
+    import shapely
+    from shapely.geometry import Point
+    from shapely.geometry import Polygon as ShapelyPolygon
+
+    grow = delta + simplify
+    shapes = []
+    for o in world.obstacles:
+        disc = o.disc()
+        if disc is not None:
+            sides = 4 * CIRCLE_QUAD_SEGMENTS
+            r = (disc[1] + grow) / math.cos(math.pi / sides)   # circumscribed: every side keeps the distance
+            shapes.append(Point(disc[0]).buffer(r, quad_segs=CIRCLE_QUAD_SEGMENTS))
+        else:
+            shapes.append(ShapelyPolygon(o.outline()).buffer(grow, join_style="mitre", mitre_limit=MITRE_LIMIT))
+    if not shapes:
+        return np.zeros((0, 2)), np.zeros((0, 4))
+    grown = shapely.union_all(shapes)
+    if simplify > 0:
+        grown = grown.simplify(simplify, preserve_topology=True)
+    grown = shapely.orient_polygons(grown)   # exteriors counter-clockwise, holes clockwise: solid on the left
+    w, h = world.size
+    corners, neighbours = [], []
+    for poly in getattr(grown, "geoms", [grown]):
+        if poly.is_empty:
+            continue
+        for ring in (poly.exterior, *poly.interiors):
+            c = np.asarray(ring.coords)[:-1]
+            if len(c) < 3:
+                continue
+            a, b = preceding(c), following(c)
+            turn = (c[:, 0] - a[:, 0]) * (b[:, 1] - c[:, 1]) - (c[:, 1] - a[:, 1]) * (b[:, 0] - c[:, 0])
+            inside = (c[:, 0] >= 0) & (c[:, 0] <= w) & (c[:, 1] >= 0) & (c[:, 1] <= h)
+            keep = (turn > 1e-12) & inside
+            corners.append(c[keep])
+            neighbours.append(np.concatenate([a[keep], b[keep]], axis=1))
+    if not corners:
+        return np.zeros((0, 2)), np.zeros((0, 4))
+    return np.concatenate(corners), np.concatenate(neighbours)
+
+
+def _keep_clear(corners: np.ndarray, neighbours: np.ndarray, delta: float, clearance: Clearance):
+    """Only corners that keep ``delta`` from every obstacle (a guard against what the
+    polygon operations round)."""
+    if not len(corners):
+        return corners, neighbours
+    ok = clearance.point(corners) >= delta * TIGHT
+    return np.ascontiguousarray(corners[ok]), np.ascontiguousarray(neighbours[ok])
+
+
+@njit(cache=True, _nrt=False)
+def _tangent_at(cx, cy, nb, ox, oy):
+    """The line from corner c toward (ox, oy) is tangent to the grown shape at c: both of
+    c's ring neighbours lie on one side of it (or on it)."""
+    s1 = (ox - cx) * (nb[1] - cy) - (oy - cy) * (nb[0] - cx)
+    s2 = (ox - cx) * (nb[3] - cy) - (oy - cy) * (nb[2] - cx)
+    return s1 * s2 >= 0.0
+
+
+def visible_pairs(corners: np.ndarray, neighbours: np.ndarray, threshold: float,
+                  clearance: Clearance) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's edges: the pairs (a < b) of corners tangent at both ends whose segment
+    keeps ``threshold`` from every obstacle, in (a, b) order. Every pair is looked at
+    (a near-linear scan that stops at what hides the rest was tried and measured slower:
+    in clutter the gaps between obstacles let some direction see far from nearly every
+    corner); tangency rejects three in four, and the clearance test of the rest stops at
+    the first obstacle in the way. Two threads split the corners (``numba.prange``); the
+    answer does not depend on their number."""
+    v = len(corners)
+    if v < 2:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    counts = np.zeros(v, dtype=np.int64)
+    seg, disc, grid, start, items, _ = clearance.arrays
+    rows = _pair_rows(np.ascontiguousarray(corners), np.ascontiguousarray(neighbours), float(threshold), seg, disc,
+                      grid, start, items, counts)
+    a = np.repeat(np.arange(v, dtype=np.int64), counts)
+    return a, rows
+
+
+PAIR_ROW_CAPACITY = 64   # joins per corner kept by the parallel pass; a corner with more is redone alone
+
+
+@njit(cache=True, parallel=True)
+def _pair_rows(corners, neighbours, threshold, segments, discs, grid, start, items, counts):
+    """For each corner a, the corners b > a it is joined to, ascending, concatenated in a
+    order (``counts[a]`` of them). The corners are shared among the threads, each with a
+    stamp array of its own; a corner with more than PAIR_ROW_CAPACITY joins is done
+    again on its own afterwards."""
+    v = corners.shape[0]
+    n_items = segments.shape[0] + discs.shape[0]
+    chunks = 64
+    buf = np.empty((v, PAIR_ROW_CAPACITY), dtype=np.int64)
+    stamps = np.zeros((chunks, n_items + 1), dtype=np.int64)
+    for ch in prange(chunks):
+        stamp = stamps[ch]
+        for a in range(ch, v, chunks):
+            counts[a] = _joins(a, corners, neighbours, threshold, segments, discs, grid, start, items, stamp,
+                               buf[a])
+    offset = np.zeros(v + 1, dtype=np.int64)
+    for a in range(v):
+        offset[a + 1] = offset[a] + counts[a]
+    rows = np.empty(offset[v], dtype=np.int64)
+    for a in range(v):
+        if counts[a] <= PAIR_ROW_CAPACITY:
+            rows[offset[a]:offset[a + 1]] = buf[a, :counts[a]]
+        else:
+            _joins(a, corners, neighbours, threshold, segments, discs, grid, start, items, stamps[0],
+                   rows[offset[a]:offset[a + 1]])
+    return rows
+
+
+@njit(cache=True)
+def _joins(a, corners, neighbours, threshold, segments, discs, grid, start, items, stamp, out):
+    """The corners b > a joined to corner a, written to ``out`` while it has room; how many."""
+    ax, ay = corners[a, 0], corners[a, 1]
+    n = 0
+    for b in range(a + 1, corners.shape[0]):
+        bx, by = corners[b, 0], corners[b, 1]
+        if not _tangent_at(ax, ay, neighbours[a], bx, by) or not _tangent_at(bx, by, neighbours[b], ax, ay):
+            continue
+        if segment_clear(ax, ay, bx, by, threshold, segments, discs, grid, start, items, stamp):
+            if n < out.shape[0]:
+                out[n] = b
+            n += 1
+    return n
+
+
+# ------------------------------------------------------------------------- visibility
+@njit(cache=True, _nrt=False)
+def visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+    """Whether a UAV at p (clearance cp) can fly straight to q (clearance cq) keeping
+    ``delta``: the whole segment keeps min(cp, cq, delta), and all but the stretches of
+    VISIBILITY_RAMP x (delta - cp) after p and (delta - cq) before q keep delta. A point
+    already closer than delta may start from where it is, but not cut the next corner."""
+    need = delta * TIGHT
+    low = min(min(cp, cq), delta) * TIGHT
+    if not segment_clear(px, py, qx, qy, low, segments, discs, grid, start, items, stamp):
+        return False
+    if low >= need:
+        return True
+    length = math.hypot(qx - px, qy - py)
+    a = VISIBILITY_RAMP * max(delta - cp, 0.0)
+    b = VISIBILITY_RAMP * max(delta - cq, 0.0)
+    if a + b >= length:
+        return True
+    ux, uy = (qx - px) / length, (qy - py) / length
+    return segment_clear(px + a * ux, py + a * uy, qx - b * ux, qy - b * uy, need, segments, discs, grid, start,
+                         items, stamp)
+
+
+# ---------------------------------------------------------------------- the goal trees
+@njit(cache=True)
+def goal_tree(corners, neighbours, indptr, indices, weights, gx, gy, cg, delta, segments, discs, grid, start,
+              items, stamp):
+    """Dijkstra from a goal over the graph: each corner's route length to the goal and its
+    successor on the way (GOAL: straight to the goal; UNREACHED). The goal's edges go to
+    the corners it sees that are tangent there."""
+    v = corners.shape[0]
+    dist = np.full(v, np.inf)
+    succ = np.full(v, UNREACHED, dtype=np.int64)
+    heap_d = np.empty(v + indices.shape[0] + 1)
+    heap_n = np.empty(v + indices.shape[0] + 1, dtype=np.int64)
+    size = 0
+    for c in range(v):
+        cx, cy = corners[c, 0], corners[c, 1]
+        if not _tangent_at(cx, cy, neighbours[c], gx, gy):
+            continue
+        if visible_at(cx, cy, delta, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
+            d = math.hypot(gx - cx, gy - cy)
+            if d < dist[c]:
+                dist[c] = d
+                succ[c] = GOAL
+                size = _push(heap_d, heap_n, size, d, c)
+    done = np.zeros(v, dtype=np.bool_)
+    while size:
+        d, c, size = _pop(heap_d, heap_n, size)
+        if done[c]:
+            continue
+        done[c] = True
+        for e in range(indptr[c], indptr[c + 1]):
+            nb = indices[e]
+            nd = d + weights[e]
+            if nd < dist[nb]:
+                dist[nb] = nd
+                succ[nb] = c
+                size = _push(heap_d, heap_n, size, nd, nb)
+    return dist, succ
+
+
+@njit(cache=True, _nrt=False)
+def _push(heap_d, heap_n, size, d, n):
+    k = size
+    heap_d[k], heap_n[k] = d, n
+    while k > 0:
+        parent = (k - 1) >> 1
+        if heap_d[parent] <= heap_d[k]:
+            break
+        heap_d[parent], heap_d[k] = heap_d[k], heap_d[parent]
+        heap_n[parent], heap_n[k] = heap_n[k], heap_n[parent]
+        k = parent
+    return size + 1
+
+
+@njit(cache=True, _nrt=False)
+def _pop(heap_d, heap_n, size):
+    d, n = heap_d[0], heap_n[0]
+    size -= 1
+    heap_d[0], heap_n[0] = heap_d[size], heap_n[size]
+    k = 0
+    while True:
+        left = 2 * k + 1
+        if left >= size:
+            break
+        child = left if left + 1 >= size or heap_d[left] <= heap_d[left + 1] else left + 1
+        if heap_d[k] <= heap_d[child]:
+            break
+        heap_d[child], heap_d[k] = heap_d[k], heap_d[child]
+        heap_n[child], heap_n[k] = heap_n[k], heap_n[child]
+        k = child
+    return d, n, size
+
+
+@njit(cache=True)
+def best_entry(px, py, cp, gx, gy, cg, corners, dist, delta, segments, discs, grid, start, items, stamp):
+    """Where a UAV at p should head for the goal: GOAL when it sees the goal, else the
+    visible corner of least |p - c| + dist[c] (tried in that order: the first visible one
+    is the best), else NO_ROUTE."""
+    if visible_at(px, py, cp, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
+        return GOAL
+    v = corners.shape[0]
+    key = np.empty(v)
+    for c in range(v):
+        key[c] = math.hypot(corners[c, 0] - px, corners[c, 1] - py) + dist[c]
+    for c in np.argsort(key):
+        if not key[c] < np.inf:
+            break
+        if visible_at(px, py, cp, corners[c, 0], corners[c, 1], delta, delta, segments, discs, grid, start, items,
+                      stamp):
+            return c
+    return NO_ROUTE
+
+
+# ----------------------------------------------------------------------------- the plan
+@dataclass
+class RoutePlan:
+    """The routes of one world for UAVs of radius up to r and a threshold tau: the graphs
+    of the levels, built when first needed, and each UAV's level and goal tree."""
+
+    world: "WorldSpec"
+    threshold: float                 # tau [m]
+    graphs: dict[int, RouteGraph] = field(default_factory=dict)
+    trees: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    clearances: dict[int, Clearance] = field(default_factory=dict)
+
+    @property
+    def radius(self) -> float:
+        return self.world.max_radius
+
+    def delta(self, level: int) -> float:
+        return self.radius + ROUTE_LEVELS[level] * self.threshold + ROUTE_MARGIN_M
+
+    def graph(self, level: int) -> RouteGraph:
+        if level not in self.graphs:
+            self.graphs[level] = RouteGraph.build(self.world, self.delta(level), self.clearance)
+        return self.graphs[level]
+
+    @property
+    def clearance(self) -> Clearance:
+        """The true shapes, for queries up to the first level's delta (the largest)."""
+        if 0 not in self.clearances:
+            self.clearances[0] = Clearance.of(self.world.obstacle_set, self.delta(0), self.world.size)
+        return self.clearances[0]
+
+    def tree(self, level: int, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """UAV i's goal tree at ``level``: (route length to go, successor) per corner."""
+        key = (level, i)
+        if key not in self.trees:
+            g = self.graph(level)
+            gx, gy = self.world.uavs[i].goal
+            c = g.clearance
+            cg = float(point_clearance(gx, gy, *c.arrays))
+            self.trees[key] = goal_tree(g.corners, g.neighbours, g.indptr, g.indices, g.weights, float(gx), float(gy),
+                                        cg, g.delta, *c.arrays)
+        return self.trees[key]
+
+    def entry(self, level: int, i: int, p) -> int:
+        """UAV i's best target from point p at ``level`` (GOAL, a corner, or NO_ROUTE)."""
+        g = self.graph(level)
+        c = g.clearance
+        gx, gy = self.world.uavs[i].goal
+        cp = float(point_clearance(float(p[0]), float(p[1]), *c.arrays))
+        cg = float(point_clearance(float(gx), float(gy), *c.arrays))
+        dist, _ = self.tree(level, i) if g.size else (np.zeros(0), np.zeros(0, dtype=np.int64))
+        return int(best_entry(float(p[0]), float(p[1]), cp, float(gx), float(gy), cg, g.corners, dist, g.delta,
+                              *c.arrays))
+
+    def start(self, i: int) -> tuple[int, int]:
+        """UAV i's level and first target: the first level at which its start sees its goal
+        or a corner that leads there; (last level, NO_ROUTE) when none does."""
+        for level in range(len(ROUTE_LEVELS)):
+            target = self.entry(level, i, self.world.uavs[i].start)
+            if target != NO_ROUTE:
+                return level, target
+        return len(ROUTE_LEVELS) - 1, NO_ROUTE
+
+    def route(self, i: int, level: int, target: int, p=None) -> np.ndarray:
+        """The polyline from p (the start by default) through ``target``'s chain to the goal."""
+        u = self.world.uavs[i]
+        pts = [tuple(u.start if p is None else p)]
+        if target == NO_ROUTE:
+            return np.array(pts + [u.goal], dtype=float)
+        if target != GOAL:
+            corners = self.graph(level).corners
+            _, succ = self.tree(level, i)
+            c = target
+            while c >= 0:
+                pts.append(tuple(corners[c]))
+                c = int(succ[c])
+        pts.append(u.goal)
+        return np.array(pts, dtype=float)
+
+    def length(self, i: int) -> float:
+        """UAV i's route length from its start [m] (the straight distance without a route)."""
+        level, target = self.start(i)
+        r = self.route(i, level, target)
+        return float(np.hypot(*np.diff(r, axis=0).T).sum())
+
+
+
+
+
+def route_plan(world: "WorldSpec", threshold: float) -> RoutePlan:
+    """The world's plan for a threshold, kept on the world (a frozen spec keeps derived
+    data the same way ``functools.cached_property`` does): the graphs and goal trees are
+    built once per world, however many flights fly it (the GA flies it thousands of times)."""
+    cache = world.__dict__.setdefault("_route_plans", {})
+    key = round(float(threshold), 12)
+    if key not in cache:
+        cache[key] = RoutePlan(world, float(threshold))
+    return cache[key]
+
+
+# --------------------------------------------------------------------------- following
+# per-UAV state of a flight: ints and floats (RouteFollower)
+S_TARGET, S_LEVEL, S_REPLANS, S_TREE = range(4)   # S_TREE: 1 when its goal tree is in the flight's arrays
+F_BEST, F_SINCE, F_GOAL_CLEAR = range(3)           # best route length to go [m], when it was reached [s], goal's clearance
+EVENT_TREE = 1   # a UAV must replan but its goal tree is not built yet (Python builds it)
+
+
+@njit(cache=True)
+def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, corners, corner_off, dist, succ,
+                check_every, stuck_s, progress_m, events, segments, discs, grid, start, items, stamp):
+    """One control step of every flying UAV's route, in place: advance its target while the
+    next point is visible, check the target every ``check_every`` steps, replan when hidden
+    or stuck; write each UAV's target point (``carrots``) and its route length to go
+    (``togo``). Returns how many UAVs need Python (``events``: EVENT_TREE)."""
+    n_events = 0
+    for i in range(pos.shape[0]):
+        events[i] = 0
+        if not active[i]:
+            continue
+        px, py = pos[i, 0], pos[i, 1]
+        gx, gy = goals[i, 0], goals[i, 1]
+        t = si[i, S_TARGET]
+        if t == NO_ROUTE:
+            carrots[i, 0], carrots[i, 1] = gx, gy
+            togo[i] = math.hypot(gx - px, gy - py)
+            continue
+        level = si[i, S_LEVEL]
+        delta = deltas[level]
+        off = corner_off[level]
+        cg = sf[i, F_GOAL_CLEAR]
+        cp = point_clearance(px, py, segments, discs, grid, start, items, stamp)
+        replan = False
+        if t != GOAL:
+            for _ in range(2):   # on to the next point of the route while it is in sight
+                nxt = succ[i, t]
+                if nxt == GOAL:
+                    qx, qy, cq = gx, gy, cg
+                else:
+                    qx, qy, cq = corners[off + nxt, 0], corners[off + nxt, 1], delta
+                if visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+                    t = nxt
+                    if t == GOAL:
+                        break
+                else:
+                    break
+        if (step + i) % check_every == 0:
+            if t == GOAL:
+                qx, qy, cq = gx, gy, cg
+            else:
+                qx, qy, cq = corners[off + t, 0], corners[off + t, 1], delta
+            replan = not visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp)
+        left = _togo(px, py, gx, gy, t, off, corners, dist, i)
+        if left < sf[i, F_BEST] - progress_m:
+            sf[i, F_BEST] = left
+            sf[i, F_SINCE] = time
+        elif time - sf[i, F_SINCE] > stuck_s:
+            replan = True
+        if replan:
+            if si[i, S_TREE] == 0:
+                events[i] = EVENT_TREE
+                n_events += 1
+            else:
+                nc = corner_off[level + 1] - off
+                t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc], delta, segments, discs,
+                               grid, start, items, stamp)
+                si[i, S_REPLANS] += 1
+                if t == NO_ROUTE:
+                    t = GOAL   # nothing in sight: head for the goal until something is
+                left = _togo(px, py, gx, gy, t, off, corners, dist, i)
+                sf[i, F_BEST] = left
+                sf[i, F_SINCE] = time
+        si[i, S_TARGET] = t
+        if t == GOAL:
+            carrots[i, 0], carrots[i, 1] = gx, gy
+        else:
+            carrots[i, 0], carrots[i, 1] = corners[off + t, 0], corners[off + t, 1]
+        togo[i] = left
+    return n_events
+
+
+@njit(cache=True, _nrt=False)
+def _togo(px, py, gx, gy, t, off, corners, dist, i):
+    """Route length to go from p through target t [m]."""
+    if t == GOAL:
+        return math.hypot(gx - px, gy - py)
+    return math.hypot(corners[off + t, 0] - px, corners[off + t, 1] - py) + dist[i, t]
+
+
+class RouteFollower:
+    """One flight's route state (``follow_step``) and what it records: every UAV's first
+    route (for pictures), its level, its replans."""
+
+    def __init__(self, plan: RoutePlan, dt: float):
+        world = plan.world
+        n = len(world.uavs)
+        self.plan = plan
+        self.check_every = max(1, int(round(CHECK_EVERY_S / dt)))
+        self.si = np.zeros((n, 4), dtype=np.int64)
+        self.sf = np.zeros((n, 3))
+        self.goals = np.array([u.goal for u in world.uavs], dtype=float).reshape(n, 2)
+        c = plan.clearance
+        self.sf[:, F_GOAL_CLEAR] = c.point(self.goals)
+        starts = [plan.start(i) for i in range(n)]
+        levels = sorted({lv for lv, _ in starts})
+        used = range(max(levels) + 1) if levels else range(1)
+        self.deltas = np.array([plan.delta(lv) for lv in used] + [0.0])
+        graphs = [plan.graph(lv) for lv in used]
+        self.corner_off = np.cumsum([0] + [g.size for g in graphs]).astype(np.int64)
+        self.corners = np.concatenate([g.corners for g in graphs]) if graphs else np.zeros((0, 2))
+        width = max([g.size for g in graphs] + [1])
+        self.dist = np.full((n, width), np.inf)
+        self.succ = np.full((n, width), UNREACHED, dtype=np.int64)
+        self.routes: list[np.ndarray] = []
+        for i, (lv, target) in enumerate(starts):
+            self.si[i, S_LEVEL], self.si[i, S_TARGET] = lv, target
+            if target not in (GOAL, NO_ROUTE):
+                self._load_tree(i)
+            self.routes.append(plan.route(i, lv, target))
+            self.sf[i, F_BEST] = float(np.hypot(*np.diff(self.routes[-1], axis=0).T).sum())
+        self.carrots = self.goals.copy()
+        self.togo = np.zeros(n)
+        self.events = np.zeros(n, dtype=np.int64)
+        self.step_index = 0
+
+    def _load_tree(self, i: int) -> None:
+        dist, succ = self.plan.tree(int(self.si[i, S_LEVEL]), i)
+        self.dist[i, :len(dist)] = dist
+        self.succ[i, :len(succ)] = succ
+        self.si[i, S_TREE] = 1
+
+    def steer(self, obs):
+        """The observation with each UAV's route target as its goal and its route length to
+        go as its goal distance."""
+        c = self.plan.clearance
+        n_events = follow_step(obs.positions, obs.active, obs.time, self.step_index, self.goals, self.carrots,
+                               self.togo, self.si, self.sf, self.deltas, self.corners, self.corner_off, self.dist,
+                               self.succ, self.check_every, STUCK_S, PROGRESS_M, self.events, *c.arrays)
+        if n_events:   # rare: a UAV that saw its goal from the start must now plan around something
+            for i in np.flatnonzero(self.events):
+                self._load_tree(int(i))
+                self.sf[i, F_SINCE] = -np.inf   # replans on the next step
+        self.step_index += 1
+        return obs._replace(goals=self.carrots.copy(), goal_distance=self.togo.copy())
+
+    @property
+    def replans(self) -> np.ndarray:
+        return self.si[:, S_REPLANS].copy()
+
+    @property
+    def levels(self) -> np.ndarray:
+        return self.si[:, S_LEVEL].copy()
+
+    @property
+    def unrouted(self) -> np.ndarray:
+        """UAVs for which no level joins start and goal (they head straight for the goal)."""
+        return self.si[:, S_TARGET] == NO_ROUTE
+
+
+__all__ = ["CHECK_EVERY_S", "GOAL", "NO_ROUTE", "ROUTE_LEVELS", "RouteFollower", "RouteGraph", "RoutePlan", "STUCK_S",
+           "route_plan"]
