@@ -39,7 +39,7 @@ RACK_CELLS = (1, 2)     # a warehouse rack's depth [cells] ...
 AISLE_CELLS = 3         # ... the aisle between two racks ...
 CROSS_AISLE_EVERY = 12  # ... and a cross aisle after this many cells of rack
 TREE_RADIUS_M = (1.0, 4.0)  # a tree's crown radius [m]
-TREE_GAP_M = 1.5        # [m] trees keep at least this far apart (crowns)
+TREE_GAP_M = 3.0        # [m] trees keep at least this far apart (crowns): a UAV passes every gap
 
 
 @dataclass(frozen=True)

@@ -56,11 +56,16 @@ SIMPLIFY_FRACTION = 0.1         # the grown shapes are simplified by this fracti
 SIMPLIFY_MAX_M = 0.5            # ... at most this many metres
 MITRE_LIMIT = 2.0               # grown corners sharper than this are bevelled (shapely's mitre limit)
 CIRCLE_QUAD_SEGMENTS = 4        # a grown circle is a polygon of 4 x this many sides, circumscribed
-VISIBILITY_RAMP = 2.0           # a segment from a point closer than delta may stay that close this many
-#                                 times the shortfall along its length (then it must keep delta)
+VISIBILITY_RAMP = 1.0           # [m per m] a segment from a point closer than delta must gain clearance at
+#                                 1 / this per metre along it, up to delta (visible_at)
+SLACK_M = 0.5                   # [m] ... unless the point is at most this much closer than delta: then the whole
+#                                 segment is asked only the point's own clearance
+RAMP_STAGES = 4                 # ... checked in this many steps
 CHECK_EVERY_S = 0.5             # [s] how often a UAV checks that its target is still visible
 STUCK_S = 5.0                   # [s] without progress along the route: replan
 PROGRESS_M = 1.0                # [m] what counts as progress along a route
+MIN_FADE_M = 0.05               # [m] the line fade's scale is never less than this (routes.Observation.route_clearance)
+ARRIVE_M = 1.0                  # [m] a UAV this close to its target corner moves on to the next point
 TIGHT = 1.0 - 1e-9              # clearance tests of points that lie on the grown boundary keep this slack
 
 NO_ROUTE, GOAL, UNREACHED = -3, -1, -2   # a tree's successor codes: the goal itself, not reached
@@ -232,25 +237,56 @@ def _joins(a, corners, neighbours, threshold, segments, discs, grid, start, item
 
 # ------------------------------------------------------------------------- visibility
 @njit(cache=True, _nrt=False)
+def _asked(s, length, cp, cq, delta, ramp_p, ramp_q):
+    """The clearance asked at distance s along a segment (``visible_at``)."""
+    ask = delta
+    if ramp_p > 0:
+        ask = min(ask, cp + (delta - cp) * s / ramp_p)
+    if ramp_q > 0:
+        ask = min(ask, cq + (delta - cq) * (length - s) / ramp_q)
+    return ask
+
+
+@njit(cache=True, _nrt=False)
 def visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
     """Whether a UAV at p (clearance cp) can fly straight to q (clearance cq) keeping
-    ``delta``: the whole segment keeps min(cp, cq, delta), and all but the stretches of
-    VISIBILITY_RAMP x (delta - cp) after p and (delta - cq) before q keep delta. A point
-    already closer than delta may start from where it is, but not cut the next corner."""
-    need = delta * TIGHT
-    low = min(min(cp, cq), delta) * TIGHT
-    if not segment_clear(px, py, qx, qy, low, segments, discs, grid, start, items, stamp):
-        return False
-    if low >= need:
-        return True
+    ``delta``. A point closer than delta may start from where it is: the clearance asked
+    of the segment grows from cp by 1 / VISIBILITY_RAMP per metre along it (1 m a metre: a UAV
+    turning 45 degrees off a wall gains that) up to delta, and likewise toward q from cq. Checked
+    piece by piece: each piece of a ramp (RAMP_STAGES a ramp) is asked the least the ramp
+    asks on it. An end at most SLACK_M short of delta lowers delta to its own clearance (a
+    start or goal on the map cell beside a wall sees along the wall)."""
+    if min(cp, cq) >= delta:
+        return segment_clear(px, py, qx, qy, delta * TIGHT, segments, discs, grid, start, items, stamp)
+    # an end short of delta by at most SLACK_M (a start or goal on a map cell beside a wall) asks
+    # the whole segment for its own clearance only
+    delta = min(delta, max(min(cp, cq), delta - SLACK_M))
     length = math.hypot(qx - px, qy - py)
-    a = VISIBILITY_RAMP * max(delta - cp, 0.0)
-    b = VISIBILITY_RAMP * max(delta - cq, 0.0)
-    if a + b >= length:
+    if length == 0.0:
         return True
     ux, uy = (qx - px) / length, (qy - py) / length
-    return segment_clear(px + a * ux, py + a * uy, qx - b * ux, qy - b * uy, need, segments, discs, grid, start,
-                         items, stamp)
+    ramp_p = VISIBILITY_RAMP * max(delta - cp, 0.0)   # [m] from p until delta is asked
+    ramp_q = VISIBILITY_RAMP * max(delta - cq, 0.0)
+    # the cut points, ascending: p's ramp stages (a = 0 .. K) merged with q's (b = K .. 0)
+    a, b = 0, RAMP_STAGES
+    s0 = 0.0
+    while a <= RAMP_STAGES or b >= 0:
+        ca = min(ramp_p * a / RAMP_STAGES, length) if a <= RAMP_STAGES else np.inf
+        cb = max(length - ramp_q * b / RAMP_STAGES, 0.0) if b >= 0 else np.inf
+        if ca <= cb:
+            s1 = ca
+            a += 1
+        else:
+            s1 = cb
+            b -= 1
+        if s1 <= s0:
+            continue
+        ask = min(_asked(s0, length, cp, cq, delta, ramp_p, ramp_q), _asked(s1, length, cp, cq, delta, ramp_p, ramp_q))
+        if not segment_clear(px + s0 * ux, py + s0 * uy, px + s1 * ux, py + s1 * uy, ask * TIGHT, segments, discs,
+                             grid, start, items, stamp):
+            return False
+        s0 = s1
+    return True
 
 
 # ---------------------------------------------------------------------- the goal trees
@@ -454,7 +490,7 @@ EVENT_TREE = 1   # a UAV must replan but its goal tree is not built yet (Python 
 
 @njit(cache=True)
 def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, corners, corner_off, dist, succ,
-                check_every, stuck_s, progress_m, events, segments, discs, grid, start, items, stamp):
+                check_every, stuck_s, progress_m, arrive_m, events, segments, discs, grid, start, items, stamp):
     """One control step of every flying UAV's route, in place: advance its target while the
     next point is visible, check the target every ``check_every`` steps, replan when hidden
     or stuck; write each UAV's target point (``carrots``) and its route length to go
@@ -478,13 +514,14 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
         cp = point_clearance(px, py, segments, discs, grid, start, items, stamp)
         replan = False
         if t != GOAL:
-            for _ in range(2):   # on to the next point of the route while it is in sight
+            for _ in range(2):   # on to the next point of the route: at the target, or while the next is in sight
                 nxt = succ[i, t]
                 if nxt == GOAL:
                     qx, qy, cq = gx, gy, cg
                 else:
                     qx, qy, cq = corners[off + nxt, 0], corners[off + nxt, 1], delta
-                if visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+                there = math.hypot(corners[off + t, 0] - px, corners[off + t, 1] - py) <= arrive_m
+                if there or visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
                     t = nxt
                     if t == GOAL:
                         break
@@ -565,6 +602,11 @@ class RouteFollower:
             self.routes.append(plan.route(i, lv, target))
             self.sf[i, F_BEST] = float(np.hypot(*np.diff(self.routes[-1], axis=0).T).sum())
         self.carrots = self.goals.copy()
+        radii = np.array([u.radius for u in world.uavs], dtype=float)
+        # the gap each UAV's route keeps its disc from obstacles: tau at the first level, less below
+        self.route_clearance = np.clip(self.deltas[self.si[:, S_LEVEL]] - radii - ROUTE_MARGIN_M, MIN_FADE_M,
+                                       plan.threshold)
+        self.route_clearance.flags.writeable = False
         self.togo = np.zeros(n)
         self.events = np.zeros(n, dtype=np.int64)
         self.step_index = 0
@@ -581,13 +623,14 @@ class RouteFollower:
         c = self.plan.clearance
         n_events = follow_step(obs.positions, obs.active, obs.time, self.step_index, self.goals, self.carrots,
                                self.togo, self.si, self.sf, self.deltas, self.corners, self.corner_off, self.dist,
-                               self.succ, self.check_every, STUCK_S, PROGRESS_M, self.events, *c.arrays)
+                               self.succ, self.check_every, STUCK_S, PROGRESS_M, ARRIVE_M, self.events, *c.arrays)
         if n_events:   # rare: a UAV that saw its goal from the start must now plan around something
             for i in np.flatnonzero(self.events):
                 self._load_tree(int(i))
                 self.sf[i, F_SINCE] = -np.inf   # replans on the next step
         self.step_index += 1
-        return obs._replace(goals=self.carrots.copy(), goal_distance=self.togo.copy())
+        return obs._replace(goals=self.carrots.copy(), goal_distance=self.togo.copy(),
+                            route_clearance=self.route_clearance)
 
     @property
     def replans(self) -> np.ndarray:

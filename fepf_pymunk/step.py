@@ -47,6 +47,8 @@ class Observation(NamedTuple):
     drag: float = 0.0        # [N s/m] the air's drag on each UAV, whose still-air part the autopilot cancels
     goal_distance: np.ndarray | None = None  # (N,) [m] how far each goal still is along its route (routes.py:
     #   ``goals`` are then the route's next points); None: straight from the position to ``goals``
+    route_clearance: np.ndarray | None = None  # (N,) [m] the gap each route keeps the UAV's disc from every
+    #   obstacle (tau, or less where a passage is narrower): the scale of the route's line fade (fields.line_fade)
 
 
 class Fleet(NamedTuple):

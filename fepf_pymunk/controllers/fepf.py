@@ -80,7 +80,9 @@ class Fepf:
         k.per_call[PER_CALL_FLAGS] = k.flags | (F_TOGO if routed else 0)
         tables = k.tables if n <= k.capacity else k.larger_tables(n)
         if routed:
-            k.togo(tables, n)[:] = obs.goal_distance
+            togo = k.togo(tables, n)
+            togo[0] = obs.goal_distance
+            togo[1] = self.threshold if obs.route_clearance is None else obs.route_clearance
         fepf_forces(obs.positions, obs.velocities, obs.radii, obs.speeds, obs.masses, obs.goals,
                     obs.active, tables, out)
         return out
@@ -92,7 +94,7 @@ class Fepf:
         m_a = self.fis1(goal, vel)
         inter = self.interactions(obs)
         m_r = np.maximum(self.fis2(inter.clearance, inter.angdiff), 0.0)
-        fade = static_fade(obs, inter, self.threshold, self.goal_fade)
+        fade = static_fade(obs, inter, self.threshold, self.goal_fade, self.blocking)
         if fade is not None:
             m_r = m_r * fade
         return field_to_force(obs, total_field(obs, m_a, inter, m_r, rotated=True))
@@ -121,7 +123,7 @@ class Fepf:
         rows = np.flatnonzero(inter.uav == uav)
         w2 = self.fis2.fire(inter.clearance[rows], inter.angdiff[rows])
         m_r = np.maximum(self.fis2(inter.clearance[rows], inter.angdiff[rows]), 0.0)
-        fade = static_fade(obs, inter, self.threshold, self.goal_fade)
+        fade = static_fade(obs, inter, self.threshold, self.goal_fade, self.blocking)
         if fade is not None:
             m_r = m_r * fade[rows]
         texts1 = self.fis1.rule_texts("the attractive magnitude")

@@ -209,23 +209,32 @@ def _apply_blocking(obs, i, k, d, point, reach, threshold, blocking, passable=Fa
     return i[keep], k[keep], d[keep], point[keep], extra
 
 
-def line_fade(obs: Observation, inter: Interactions, threshold: float) -> np.ndarray:
+def line_fade(obs: Observation, inter: Interactions, threshold: float,
+              blocking: tuple[BlockingPair, ...] = ()) -> np.ndarray:
     """The route's fade of every interaction row (docs/model.md, "Clutter"): in a routed
     flight a static obstacle pushes only clip(1 - c / tau, 0, 1) of its push, c the exact
     gap the UAV's disc would keep from it flying the straight line to its goal (its
-    route's next point, which the route layer keeps r + tau clear of every obstacle). On
-    its route nothing static pushes; pushed off it, what the line now passes close to
-    pushes back. The goal fade with the exact gap of the line instead of its bound."""
-    static = inter.kind == KIND_STATIC
+    route's next point, which the route layer keeps r + tau clear of every obstacle); tau
+    is each UAV's route clearance (``Observation.route_clearance``: less than tau where
+    its route passes a narrower passage), ``threshold`` without one. On its route nothing
+    static pushes; pushed off it, what the line now passes close to pushes back. The goal
+    fade with the exact gap of the line instead of its bound. A merged ellipse (a gap the
+    route never leads through) fades as the more pushing of its two obstacles: it pushes
+    when the line nears the gap it closes."""
     fade = np.ones(len(inter))
-    if static.any():
-        rows = np.flatnonzero(static)
-        fade[rows] = _line_fade_many(np.ascontiguousarray(obs.positions, dtype=float),
-                                     np.ascontiguousarray(obs.goals, dtype=float), obs.radii,
-                                     inter.uav[rows].astype(np.int64), inter.other[rows].astype(np.int64),
-                                     obs.obstacles.rows[0], obs.obstacles.rows[1], obs.obstacles.circle_center,
-                                     obs.obstacles.circle_radius, obs.obstacles.hulls.a, obs.obstacles.hulls.b,
-                                     float(threshold))
+    scale = np.full(len(obs.radii), float(threshold)) if obs.route_clearance is None else obs.route_clearance
+    for kind in (KIND_STATIC, KIND_MERGED):
+        rows = np.flatnonzero(inter.kind == kind)
+        if not len(rows) or (kind == KIND_MERGED and not blocking):
+            continue
+        members = [inter.other[rows]] if kind == KIND_STATIC else \
+            [np.array([blocking[b].first for b in inter.other[rows]]), np.array([blocking[b].second for b in inter.other[rows]])]
+        each = [_line_fade_many(np.ascontiguousarray(obs.positions, dtype=float),
+                                np.ascontiguousarray(obs.goals, dtype=float), obs.radii, scale,
+                                inter.uav[rows].astype(np.int64), k.astype(np.int64), obs.obstacles.rows[0],
+                                obs.obstacles.rows[1], obs.obstacles.circle_center, obs.obstacles.circle_radius,
+                                obs.obstacles.hulls.a, obs.obstacles.hulls.b) for k in members]
+        fade[rows] = each[0] if len(each) == 1 else np.maximum(each[0], each[1])
     return fade
 
 
@@ -236,8 +245,8 @@ def line_fade_at(line_gap, threshold):
 
 
 @njit(cache=True)
-def _line_fade_many(pos, goals, radii, uav, other, circle_row, poly_row, centres, circle_radii, hull_a, hull_b,
-                    threshold):
+def _line_fade_many(pos, goals, radii, scale, uav, other, circle_row, poly_row, centres, circle_radii, hull_a,
+                    hull_b):
     out = np.empty(uav.shape[0])
     for m in range(uav.shape[0]):
         i, k = uav[m], other[m]
@@ -247,15 +256,16 @@ def _line_fade_many(pos, goals, radii, uav, other, circle_row, poly_row, centres
                                          centres[c, 1], circle_radii[c])
         else:
             d = segment_hull_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], hull_a, hull_b, poly_row[k])
-        out[m] = line_fade_at(d - radii[i], threshold)
+        out[m] = line_fade_at(d - radii[i], scale[i])
     return out
 
 
-def static_fade(obs: Observation, inter: Interactions, threshold: float, goal_fade_on: bool) -> np.ndarray | None:
+def static_fade(obs: Observation, inter: Interactions, threshold: float, goal_fade_on: bool,
+                blocking: tuple[BlockingPair, ...] = ()) -> np.ndarray | None:
     """The fade of a step's pushes, or None for none: the route's line fade in a routed
     flight, else the goal fade when the design has it."""
     if obs.goal_distance is not None:
-        return line_fade(obs, inter, threshold)
+        return line_fade(obs, inter, threshold, blocking)
     return goal_fade(obs, inter, threshold) if goal_fade_on else None
 
 

@@ -127,7 +127,7 @@ def scratch_counts(n_uavs, n_pairs):
     """Floats and integers of scratch one step needs for ``n_uavs`` UAVs and ``n_pairs``
     blocking pairs (their layout: ``fepf_forces``)."""
     n1 = max(n_uavs, 1)
-    return 9 * n_uavs + 3 * n_pairs * n_uavs + n1 + 2, 3 * n1 + 4 * n_uavs + 17 + n_pairs * n_uavs
+    return 10 * n_uavs + 3 * n_pairs * n_uavs + n1 + 2, 3 * n1 + 4 * n_uavs + 17 + n_pairs * n_uavs
 
 
 def scratch_size(n_uavs: int, n_pairs: int) -> int:
@@ -208,9 +208,10 @@ class KernelData:
         return cls(obstacles, tables, capacity, tables[row + C_SENSING:row + C_FLAGS + 1], flags)
 
     def togo(self, tables: np.ndarray, n: int) -> np.ndarray:
-        """Where a call's goal distances go in ``tables`` (the scratch's first ``n`` floats)."""
+        """Where a routed call's goal distances and route clearances go in ``tables``: the
+        scratch's first 2 ``n`` floats, as (2, n)."""
         at = int(tables[H_SCRATCH])
-        return tables[at:at + n]
+        return tables[at:at + 2 * n].reshape(2, n)
 
 
 
@@ -419,7 +420,8 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
 
 
 @njit(cache=True, _nrt=False)
-def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params):
+def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
+                   route_clear):
     """The pushes of the static obstacles in reach of UAV i, by index (the obstacle grid
     pre-selects, the exact clearance decides); the two of a blocking pair it sees as one
     ellipse are left out (the ellipse pushes instead). Each push fades by the route's line
@@ -464,7 +466,7 @@ def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, inde
                 fade = goal_fade_at(max(d, 0.0), g_surf - ri, goal_dist, threshold)
             elif routed:   # the gap of the straight line to the route's point
                 fade = line_fade_at(_line_distance(xi, yi, goals[i, 0], goals[i, 1], discs, hulls, index, k) - ri,
-                                    threshold)
+                                    route_clear)
             _push(acc, d, tx, ty, xi, yi, ri, heading[i, 0], heading[i, 1], speed[i], False, 0.0, 0.0, 0.0,
                   consts[C_COS], consts[C_SIN], params, fade)
 
@@ -498,18 +500,19 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         raise ValueError("the kernel's scratch is too small for this many UAVs (KernelData.larger_tables)")
     fwork = tables[int(start[5]):int(start[5]) + n_float]
     iwork = tables[int(start[5]) + n_float:int(start[5]) + n_float + n_int].view(np.int64)
-    togo = fwork[:n]
-    work = fwork[n:9 * n].reshape((4, n, 2))
+    togo, clear = fwork[:n], fwork[n:2 * n]
+    work = fwork[2 * n:10 * n].reshape((4, n, 2))
     heading, goal_dir, field, speed = work[0], work[1], work[2], work[3, :, 0]
-    e_work = fwork[9 * n:9 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))
-    near_d = fwork[9 * n + 3 * n_pairs * n:9 * n + 3 * n_pairs * n + n1]
-    acc = fwork[9 * n + 3 * n_pairs * n + n1:]
+    e_work = fwork[10 * n:10 * n + 3 * n_pairs * n].reshape((n_pairs, n, 3))
+    near_d = fwork[10 * n + 3 * n_pairs * n:10 * n + 3 * n_pairs * n + n1]
+    acc = fwork[10 * n + 3 * n_pairs * n + n1:]
     cell_of, uitems, near_j = iwork[:n1], iwork[n1:2 * n1], iwork[2 * n1:3 * n1]
     user = iwork[3 * n1 + 4 * n + 17:].reshape((n_pairs, n))
     consts = params[CONST_ROW]
     reach = consts[C_REACH]
 
     flags = int(consts[C_FLAGS])
+    routed = (flags & F_TOGO) != 0
     n_act, r_max = _attraction(pos, vel, radii, goals, active, params, consts[C_STILL], heading, goal_dir, field, speed,
                                togo, (flags & F_TOGO) != 0)
     _blocking_users(pos, radii, active, goals, ell, reach, consts[C_THRESHOLD], (flags & F_PASSABLE) != 0, user,
@@ -532,11 +535,19 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
                   speed[j], cos_a, sin_a, params, 1.0)
-        _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params)
+        _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
+                       clear[i])
         for b in range(n_pairs):
             if user[b, i]:
+                fade = 1.0
+                if routed:   # as the more pushing of its two obstacles (fields.line_fade)
+                    gx, gy = goals[i, 0], goals[i, 1]
+                    fade = max(line_fade_at(_line_distance(xi, yi, gx, gy, discs, hulls, index, int(ell[b, E_FIRST]))
+                                            - ri, clear[i]),
+                               line_fade_at(_line_distance(xi, yi, gx, gy, discs, hulls, index, int(ell[b, E_SECOND]))
+                                            - ri, clear[i]))
                 _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
-                      0.0, 0.0, 0.0, cos_a, sin_a, params, 1.0)
+                      0.0, 0.0, 0.0, cos_a, sin_a, params, fade)
         field[i, 0] += acc[0]
         field[i, 1] += acc[1]
     for i in range(n):  # field -> desired velocity -> autopilot force (fields.field_to_force)
