@@ -150,6 +150,21 @@ def with_disturbance(world, args, source: str):
     return replace(world, disturbance=d.Disturbance(wind, sensing))
 
 
+def add_reading_options(p: argparse.ArgumentParser) -> None:
+    """How the controllers read the world, over its [world] keys (docs/model.md, "Clutter")."""
+    from fepf_pymunk.world import BLOCKINGS, ROUTES, STEERINGS
+    g = p.add_argument_group("clutter (override the world's route, steering and blocking keys)")
+    g.add_argument("--route", choices=ROUTES, help="none: straight at the goal (the paper); auto: a shortest route "
+                                                   "for every UAV (its steering and blocking defaults follow)")
+    g.add_argument("--steering", choices=STEERINGS, help="concave obstacles as their hull (the paper) or convex pieces")
+    g.add_argument("--blocking", choices=BLOCKINGS, help="symmetric blocking as the paper, or never closing a passage")
+
+
+def with_reading(world, args):
+    """The world read as the command line asks (``WorldSpec.read_as``)."""
+    return world.read_as(route=args.route, steering=args.steering, blocking=args.blocking)
+
+
 def build_controller(name, world, params=None):
     """A controller by name; a bad name is bad input like a bad file."""
     from fepf_pymunk.controllers import make_controller
@@ -170,7 +185,7 @@ def _cmd_run(args) -> int:
     for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
                                    (args.video, "--video", (".mp4",))):
         atomic.check_target(target, flag, suffixes=suffixes)
-    world = with_disturbance(load_world(args.world), args, args.world)
+    world = with_reading(with_disturbance(load_world(args.world), args, args.world), args)
     _seed(args.seed, args.world)
     if args.record_every < 1:
         raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
@@ -321,6 +336,11 @@ def _cmd_matrix(args) -> int:
 def _cmd_generate(args) -> int:
     from fepf_pymunk import atomic
     import dataclasses
+    if args.layout is not None:
+        return _generate_layout(args)
+    for flag in ("size", "cell", "density", "radius", "speed"):
+        if getattr(args, flag) is not None:
+            raise InputError(args.out, f"--{flag}", "shapes a generated clutter layout: give --layout too")
 
     from fepf_pymunk.generator import GeneratorSettings, generate, paper_obstacles
     from fepf_pymunk.world import parse_world
@@ -347,6 +367,99 @@ def _cmd_generate(args) -> int:
     parse_world(tomllib.loads(text), args.out)  # what is written must load
     atomic.write_text(args.out, text)
     print(f"wrote {args.out} ({args.uavs} UAVs, {args.obstacles} obstacles)")
+    return 0
+
+
+def _generate_layout(args) -> int:
+    """generate --layout: rooms, mazes, city blocks, warehouses, forests, random cells (clutter.py)."""
+    from fepf_pymunk import atomic
+    from fepf_pymunk.clutter import LAYOUTS, Layout, generate_layout
+    from fepf_pymunk.gridmap import DEFAULT_CELL_M, DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS
+    atomic.check_target(args.out, "--out", suffixes=(".toml",))
+    _seed(args.seed, args.out)
+    if args.layout not in LAYOUTS:
+        raise InputError(args.out, "--layout", f"must be one of {', '.join(LAYOUTS)}, got {args.layout!r}")
+    if args.obstacles is not None or args.concave:
+        raise InputError(args.out, "--obstacles" if args.obstacles is not None else "--concave",
+                         "shapes the paper's random world, not a clutter --layout")
+    width, height = _size(args.size or "32,32", args.out)
+    cell = _positive(args.cell, DEFAULT_CELL_M, args.out, "--cell")
+    radius = _positive(args.radius, DEFAULT_RADIUS_M, args.out, "--radius")
+    speed = _positive(args.speed, DEFAULT_SPEED_MPS, args.out, "--speed")
+    if not 2 * radius < cell:
+        raise InputError(args.out, "--radius", f"a UAV ({radius:g} m) must fit in a cell ({cell:g} m) with room "
+                                               f"to spare: needs 2 x radius < cell")
+    if args.density is not None and not (math.isfinite(args.density) and 0 <= args.density <= 1):
+        raise InputError(args.out, "--density", f"must be between 0 and 1, got {args.density}")
+    if args.uavs < 1:
+        raise InputError(args.out, "--uavs", f"must be at least 1, got {args.uavs}")
+    layout = Layout(args.layout, width, height, cell, args.density, args.uavs, radius, speed)
+    try:
+        world, text = generate_layout(layout, args.seed)
+    except ValueError as exc:
+        raise InputError(args.out, "--uavs", str(exc)) from None
+    atomic.write_text(args.out, text)
+    print(f"wrote {args.out} ({args.layout}, {width} x {height} cells of {cell:g} m, {len(world.uavs)} UAVs, "
+          f"{len(world.file_obstacles)} obstacles)")
+    return 0
+
+
+MAX_MAP_SIDE = 4096  # cells: the largest generated or imported map side
+
+
+def _size(spec: str, source: str) -> tuple[int, int]:
+    parts = comma_list(spec)
+    try:
+        w, h = (int(v) for v in parts)
+    except ValueError:
+        raise InputError(source, "--size", f"must be WIDTH,HEIGHT in cells, got {spec!r}") from None
+    if not (4 <= w <= MAX_MAP_SIDE and 4 <= h <= MAX_MAP_SIDE):
+        raise InputError(source, "--size", f"each side must be 4 to {MAX_MAP_SIDE} cells, got {spec!r}")
+    return w, h
+
+
+def _positive(value: float | None, default: float, source: str, flag: str) -> float:
+    if value is None:
+        return default
+    if not (math.isfinite(value) and 0 < value <= 1e4):
+        raise InputError(source, flag, f"must be a number > 0 (and at most 10000), got {value}")
+    return float(value)
+
+
+def _cmd_import_map(args) -> int:
+    """import-map: a MovingAI .map (and .scen) as a world file (gridmap.py)."""
+    import numpy as np
+
+    from fepf_pymunk import atomic
+    from fepf_pymunk.gridmap import (DEFAULT_CELL_M, DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS, grid_world, random_agents,
+                                     read_map, read_scen)
+    atomic.check_target(args.out, "--out", suffixes=(".toml",))
+    _seed(args.seed, args.map)
+    cell = _positive(args.cell, DEFAULT_CELL_M, args.map, "--cell")
+    radius = _positive(args.radius, DEFAULT_RADIUS_M, args.map, "--radius")
+    speed = _positive(args.speed, DEFAULT_SPEED_MPS, args.map, "--speed")
+    if not 2 * radius < cell:
+        raise InputError(args.map, "--radius", f"a UAV ({radius:g} m) must fit in a cell ({cell:g} m) with room "
+                                               f"to spare: needs 2 x radius < cell")
+    if args.agents is not None and args.agents < 1:
+        raise InputError(args.map, "--agents", f"must be at least 1, got {args.agents}")
+    grid = read_map(args.map)
+    if args.scen is not None:
+        agents = read_scen(args.scen, grid, args.agents)
+        origin = f"the first {len(agents)} agents of {Path(args.scen).name}"
+    else:
+        agents = random_agents(grid, args.agents if args.agents is not None else 10, np.random.default_rng(args.seed))
+        origin = f"{len(agents)} agents on random free cells (seed {args.seed})"
+    command = " ".join(["python -m fepf_pymunk import-map", args.map] + (["--scen", args.scen] if args.scen else [])
+                       + (["--agents", str(args.agents)] if args.agents is not None else [])
+                       + ["--cell", f"{cell:g}"] + ([] if args.scen else ["--seed", str(args.seed)])
+                       + (["--radius", f"{radius:g}"] if radius != DEFAULT_RADIUS_M else [])
+                       + (["--speed", f"{speed:g}"] if speed != DEFAULT_SPEED_MPS else []) + ["-o", args.out])
+    header = f"Imported grid map: {command}\n{grid.width} x {grid.height} cells of {cell:g} m; {origin}."
+    world, text = grid_world(grid, agents, cell, radius, speed, header=header)
+    atomic.write_text(args.out, text)
+    print(f"wrote {args.out} ({grid.width} x {grid.height} cells, {len(world.file_obstacles)} polygons, "
+          f"{len(world.uavs)} UAVs)")
     return 0
 
 
@@ -385,6 +498,10 @@ def _cmd_compare(args) -> int:
         raise InputError(args.out, "--cases", f"must be at least 1, got {cases}")
     controllers = _controller_names(",".join(controllers), args.out, "--controllers")
     out = Path(args.out)
+    if args.worlds is not None:
+        return _compare_worlds(args, controllers, out)
+    if args.routes is not None:
+        raise InputError(args.out, "--routes", "flies the worlds of --worlds routed and not: give --worlds DIR")
     if args.disturbance is not None:
         return _sweep(args, controllers, uavs, cases, seed, out)
     mapper = _mapper(args.workers, args.dask_scheduler, args.out)
@@ -399,6 +516,32 @@ def _cmd_compare(args) -> int:
                f"{','.join(map(str, uavs))} --cases {cases} --seed {seed}") + f" --out {args.out}"
     write_report(rows, controllers, out, shapes, command)
     print(f"wrote {out / 'cases.csv'} ({len(rows)} flights) and {out / 'report.md'}")
+    return 0
+
+
+def _compare_worlds(args, controllers, out) -> int:
+    """compare --worlds DIR: every world of a folder, every controller, routed and not (worldset.py)."""
+    from fepf_pymunk.worldset import ROUTES, run_worlds, world_files, write_report
+    if args.paper or args.disturbance is not None:
+        raise InputError(args.out, "--paper" if args.paper else "--disturbance",
+                         "compares the paper's random cases; --worlds flies a folder of world files instead")
+    routes = comma_list(args.routes or ",".join(ROUTES))
+    bad = [r for r in routes if r not in ROUTES]
+    if not routes or bad:
+        raise InputError(args.out, "--routes", f"routes are {', '.join(ROUTES)}, got {args.routes!r}")
+    files = world_files(args.worlds)
+    from fepf_pymunk.world import load_world
+    for f in files:   # every file is checked before anything flies
+        load_world(f)
+    mapper = _mapper(args.workers, args.dask_scheduler, args.out)
+    try:
+        flights, bounds = run_worlds(files, controllers, routes, out, mapper, progress=not args.quiet)
+    finally:
+        mapper.close()
+    command = (f"python -m fepf_pymunk compare --worlds {args.worlds} --controllers {','.join(controllers)} "
+               f"--routes {','.join(routes)} --out {args.out}")
+    write_report(flights, bounds, controllers, routes, out, command)
+    print(f"wrote {out / 'flights.csv'} ({len(flights)} flights), {out / 'worlds.csv'} and {out / 'report.md'}")
     return 0
 
 
@@ -482,6 +625,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--explain", metavar="UAV@SECONDS",
                      help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
     add_disturbance_options(run)
+    add_reading_options(run)
     run.set_defaults(func=_cmd_run)
 
     exp = sub.add_parser("explain", help="print the FEPF rule tables as sentences and its membership functions")
@@ -504,8 +648,27 @@ def build_parser() -> argparse.ArgumentParser:
                      help="obstacles (default: the paper's density, 6 per 14 UAVs, at least 6)")
     gen.add_argument("--concave", action="store_true",
                      help="also U- and L-shaped (concave) obstacles: not the paper's protocol, for training")
+    gen.add_argument("--layout", metavar="KIND",
+                     help="a cluttered world instead: rooms, maze, city, warehouse, forest or cells (docs/clutter.md)")
+    gen.add_argument("--size", metavar="W,H", help="with --layout: the map in cells (default 32,32)")
+    gen.add_argument("--cell", type=float, metavar="METRES", help="with --layout: a cell's side (default 5)")
+    gen.add_argument("--density", type=float, metavar="SHARE",
+                     help="with --layout: 0 to 1, what it means per layout (docs/clutter.md)")
+    gen.add_argument("--radius", type=float, metavar="METRES", help="with --layout: the UAVs' radius (default 0.5)")
+    gen.add_argument("--speed", type=float, metavar="M/S", help="with --layout: the UAVs' speed limit (default 7)")
     gen.add_argument("-o", "--out", required=True, metavar="FILE.toml")
     gen.set_defaults(func=_cmd_generate)
+
+    imp = sub.add_parser("import-map", help="a MovingAI grid map (.map, and .scen agents) as a routed world file")
+    imp.add_argument("map", metavar="FILE.map")
+    imp.add_argument("--scen", metavar="FILE.scen", help="agents from the scenario's first lines (else random cells)")
+    imp.add_argument("--agents", type=int, help="how many agents (default: every scenario line, or 10 random)")
+    imp.add_argument("--cell", type=float, metavar="METRES", help="a cell's side (default 5)")
+    imp.add_argument("--seed", type=int, default=0, help="seed of the random agents (default 0)")
+    imp.add_argument("--radius", type=float, metavar="METRES", help="the UAVs' radius (default 0.5)")
+    imp.add_argument("--speed", type=float, metavar="M/S", help="the UAVs' speed limit (default 7)")
+    imp.add_argument("-o", "--out", required=True, metavar="WORLD.toml")
+    imp.set_defaults(func=_cmd_import_map)
 
     pic = sub.add_parser("picture", help="draw a world file (obstacles, hulls, starts, goals) as a PNG")
     pic.add_argument("world")
@@ -524,6 +687,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--disturbance", metavar="LEVELS",
                       help="the robustness sweep: fly every case at each named level (calm, light, moderate, "
                            "severe; docs/robustness.md) into DIR/robustness.csv and robustness.md")
+    cmp_.add_argument("--worlds", metavar="DIR", help="fly every world file of a folder instead of random cases "
+                                                     "(report per layout against each world's lower bounds)")
+    cmp_.add_argument("--routes", metavar="auto,none", help="with --worlds: fly routed, not routed, or both (default)")
     cmp_.add_argument("--out", required=True, metavar="DIR")
     cmp_.add_argument("--quiet", action="store_true")
     cmp_.set_defaults(func=_cmd_compare)

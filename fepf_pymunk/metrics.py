@@ -15,7 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from fepf_pymunk.simulation import Flight
+from fepf_pymunk.simulation import DEADLOCK_S, Flight
 
 
 AGGREGATE_WORDS = {"mean": "mean ", "min": "smallest ", "sum": "", "count": ""}  # a report column's first word
@@ -94,6 +94,12 @@ METRICS: tuple[Metric, ...] = (
            lambda f: time_to_goal(f.arrival_time)[1]),
     Metric("sim_time_s", "s", float, "mean", "simulated time flown", lambda f: f.sim_time),
     Metric("out_of_region", "", int, "sum", "times a UAV left the region", lambda f: len(f.exits)),
+    Metric("deadlocks", "", int, "sum", f"UAVs that made no progress toward their goal (along the route when routed) "
+                                        f"for {DEADLOCK_S:g} s", lambda f: int((f.longest_stall >= DEADLOCK_S).sum())),
+    Metric("route_replans", "", int, "sum", "times a UAV planned its route again (routed worlds)",
+           lambda f: 0 if f.route_replans is None else int(f.route_replans.sum())),
+    Metric("narrow_routes", "", int, "sum", "UAVs whose route keeps less than tau from obstacles (routed worlds)",
+           lambda f: 0 if f.route_levels is None else int((f.route_levels > 0).sum())),
 )
 METRIC = {m.name: m for m in METRICS}
 
@@ -150,6 +156,9 @@ def summarize(flight: Flight) -> dict:
         "contacts": int(per_contacts[i]),
         "threshold_violations": int(flight.threshold_violations[i]),
         "out_of_region": sum(1 for e in flight.exits if e.index == i),
+        "longest_stall_s": _num(flight.longest_stall[i]) if len(flight.longest_stall) else None,
+        **({} if flight.route_levels is None else {"route_level": int(flight.route_levels[i]),
+                                                    "route_replans": int(flight.route_replans[i])}),
     } for i, name in enumerate(names)]
     summary = {
         "world": world.name,
@@ -191,6 +200,12 @@ def table(summary: dict) -> str:
                 f"({summary['threshold_reading']})")
     rows.append(f"{'':<12} makespan (last arrival) {fmt(summary['makespan_s'], '.2f')} s, flowtime (sum of arrival "
                 f"times) {fmt(summary['flowtime_s'], '.2f')} s; {summary['arrived']}/{len(summary['uavs'])} arrived")
+    if any("route_level" in u for u in summary["uavs"]):
+        rows.append(f"{'':<12} routed: {summary['narrow_routes']} UAV(s) on routes below tau, "
+                    f"{summary['route_replans']} replans, {summary['deadlocks']} deadlock(s) "
+                    f"(no progress for {DEADLOCK_S:g} s)")
+    elif summary.get("deadlocks"):
+        rows.append(f"{'':<12} {summary['deadlocks']} deadlock(s) (no progress for {DEADLOCK_S:g} s)")
     missing = len(summary["uavs"]) - summary["arrived"]
     if missing:
         rows.append(f"{'':<12} the path total includes the {missing} UAV{'s' * (missing > 1)} that did not arrive; "

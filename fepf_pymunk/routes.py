@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from fepf_pymunk.world import WorldSpec
 
 ROUTE_LEVELS = (1.0, 0.5, 0.0)  # plan with delta = r + f tau for f in turn, until start and goal connect
-ROUTE_MARGIN_M = 0.1            # [m] added to every level's delta: the last level still keeps this
+ROUTE_MARGIN_M = 0.1            # [m] the last level's routes keep the UAV's disc this far from obstacles
 SIMPLIFY_FRACTION = 0.1         # the grown shapes are simplified by this fraction of delta ...
 SIMPLIFY_MAX_M = 0.5            # ... at most this many metres
 MITRE_LIMIT = 2.0               # grown corners sharper than this are bevelled (shapely's mitre limit)
@@ -398,7 +398,8 @@ class RoutePlan:
         return self.world.max_radius
 
     def delta(self, level: int) -> float:
-        return self.radius + ROUTE_LEVELS[level] * self.threshold + ROUTE_MARGIN_M
+        """The clearance of ``level``'s routes: r + f tau, and never less than r + ROUTE_MARGIN_M."""
+        return self.radius + max(ROUTE_LEVELS[level] * self.threshold, ROUTE_MARGIN_M)
 
     def graph(self, level: int) -> RouteGraph:
         if level not in self.graphs:
@@ -520,8 +521,8 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
                     qx, qy, cq = gx, gy, cg
                 else:
                     qx, qy, cq = corners[off + nxt, 0], corners[off + nxt, 1], delta
-                there = math.hypot(corners[off + t, 0] - px, corners[off + t, 1] - py) <= arrive_m
-                if there or visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+                pass
+                if visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
                     t = nxt
                     if t == GOAL:
                         break
@@ -604,8 +605,7 @@ class RouteFollower:
         self.carrots = self.goals.copy()
         radii = np.array([u.radius for u in world.uavs], dtype=float)
         # the gap each UAV's route keeps its disc from obstacles: tau at the first level, less below
-        self.route_clearance = np.clip(self.deltas[self.si[:, S_LEVEL]] - radii - ROUTE_MARGIN_M, MIN_FADE_M,
-                                       plan.threshold)
+        self.route_clearance = np.clip(self.deltas[self.si[:, S_LEVEL]] - radii, MIN_FADE_M, plan.threshold)
         self.route_clearance.flags.writeable = False
         self.togo = np.zeros(n)
         self.events = np.zeros(n, dtype=np.int64)
@@ -646,5 +646,39 @@ class RouteFollower:
         return self.si[:, S_TARGET] == NO_ROUTE
 
 
+
+
+
+# -------------------------------------------------------------------------- lower bound
+LOWER_BOUND_DELTA = 0.2      # the lower bound's graph grows the shapes by this fraction of the smallest radius ...
+LOWER_BOUND_SIMPLIFY = 0.1   # ... simplified by this fraction: mitred and simplified, the grown shapes stay
+#                              within 2 (0.2 + 0.1) + 0.1 = 0.7 radii of the true ones, inside every UAV's disc
+
+
+def lower_bounds(world: "WorldSpec") -> np.ndarray:
+    """Each UAV's shortest path length from start to goal [m] if it flew alone, from below
+    (NaN where no path exists): the shortest path of a point around the true shapes grown
+    by less than the smallest radius (LOWER_BOUND_*), which every path of the UAV's disc
+    is at least as long as. Paths stay inside the region (the edge walls or not)."""
+    r = min(u.radius for u in world.uavs)
+    delta, simplify = LOWER_BOUND_DELTA * r, LOWER_BOUND_SIMPLIFY * r
+    clearance = Clearance.of(world.obstacle_set, delta, world.size)
+    graph = RouteGraph.build(world, delta, clearance, simplify=simplify)
+    out = np.full(len(world.uavs), np.nan)
+    for i, u in enumerate(world.uavs):
+        (sx, sy), (gx, gy) = map(float, u.start), map(float, u.goal)
+        if visible_at(sx, sy, delta, gx, gy, delta, delta, *clearance.arrays):
+            out[i] = math.hypot(gx - sx, gy - sy)
+            continue
+        if not graph.size:
+            continue
+        dist, _ = goal_tree(graph.corners, graph.neighbours, graph.indptr, graph.indices, graph.weights, gx, gy, delta,
+                            delta, *clearance.arrays)
+        c = best_entry(sx, sy, delta, gx, gy, delta, graph.corners, dist, delta, *clearance.arrays)
+        if c >= 0:
+            out[i] = math.hypot(graph.corners[c, 0] - sx, graph.corners[c, 1] - sy) + dist[c]
+    return out
+
+
 __all__ = ["CHECK_EVERY_S", "GOAL", "NO_ROUTE", "ROUTE_LEVELS", "RouteFollower", "RouteGraph", "RoutePlan", "STUCK_S",
-           "route_plan"]
+           "lower_bounds", "route_plan"]

@@ -218,8 +218,11 @@ def line_fade(obs: Observation, inter: Interactions, threshold: float,
     is each UAV's route clearance (``Observation.route_clearance``: less than tau where
     its route passes a narrower passage), ``threshold`` without one. On its route nothing
     static pushes; pushed off it, what the line now passes close to pushes back. The goal
-    fade with the exact gap of the line instead of its bound. A merged ellipse (a gap the
-    route never leads through) fades as the more pushing of its two obstacles: it pushes
+    fade with the exact gap of the line instead of its bound. c is the smaller of the line's
+    gap and the gap of the UAV's own course over the next COURSE_S (its velocity's
+    segment): a UAV pushed off its route toward an obstacle by another UAV is pushed back
+    before it gets there, though its line to the route may stay clear. A merged ellipse (a
+    gap the route never leads through) fades as the more pushing of its two obstacles: it pushes
     when the line nears the gap it closes."""
     fade = np.ones(len(inter))
     scale = np.full(len(obs.radii), float(threshold)) if obs.route_clearance is None else obs.route_clearance
@@ -230,12 +233,22 @@ def line_fade(obs: Observation, inter: Interactions, threshold: float,
         members = [inter.other[rows]] if kind == KIND_STATIC else \
             [np.array([blocking[b].first for b in inter.other[rows]]), np.array([blocking[b].second for b in inter.other[rows]])]
         each = [_line_fade_many(np.ascontiguousarray(obs.positions, dtype=float),
+                                np.ascontiguousarray(obs.velocities, dtype=float),
                                 np.ascontiguousarray(obs.goals, dtype=float), obs.radii, scale,
                                 inter.uav[rows].astype(np.int64), k.astype(np.int64), obs.obstacles.rows[0],
                                 obs.obstacles.rows[1], obs.obstacles.circle_center, obs.obstacles.circle_radius,
                                 obs.obstacles.hulls.a, obs.obstacles.hulls.b) for k in members]
         fade[rows] = each[0] if len(each) == 1 else np.maximum(each[0], each[1])
     return fade
+
+
+COURSE_S = 1.0   # [s] the line fade also watches where the UAV's own velocity takes it in this time
+
+
+@njit(cache=True, _nrt=False)
+def course_end_at(px, py, vx, vy):
+    """Where the UAV's velocity takes it in COURSE_S: the end of its course segment."""
+    return px + vx * COURSE_S, py + vy * COURSE_S
 
 
 @njit(cache=True, _nrt=False)
@@ -245,17 +258,22 @@ def line_fade_at(line_gap, threshold):
 
 
 @njit(cache=True)
-def _line_fade_many(pos, goals, radii, scale, uav, other, circle_row, poly_row, centres, circle_radii, hull_a,
+def _line_fade_many(pos, vel, goals, radii, scale, uav, other, circle_row, poly_row, centres, circle_radii, hull_a,
                     hull_b):
     out = np.empty(uav.shape[0])
     for m in range(uav.shape[0]):
         i, k = uav[m], other[m]
+        ex, ey = course_end_at(pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1])
         if circle_row[k] >= 0:
             c = circle_row[k]
-            d = segment_disc_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], centres[c, 0],
-                                         centres[c, 1], circle_radii[c])
+            d = min(segment_disc_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], centres[c, 0],
+                                             centres[c, 1], circle_radii[c]),
+                    segment_disc_distance_at(pos[i, 0], pos[i, 1], ex, ey, centres[c, 0], centres[c, 1],
+                                             circle_radii[c]))
         else:
-            d = segment_hull_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], hull_a, hull_b, poly_row[k])
+            d = min(segment_hull_distance_at(pos[i, 0], pos[i, 1], goals[i, 0], goals[i, 1], hull_a, hull_b,
+                                             poly_row[k]),
+                    segment_hull_distance_at(pos[i, 0], pos[i, 1], ex, ey, hull_a, hull_b, poly_row[k]))
         out[m] = line_fade_at(d - radii[i], scale[i])
     return out
 

@@ -31,7 +31,8 @@ import numpy as np
 from numba import njit
 
 from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S, autopilot_at
-from fepf_pymunk.controllers.fields import ALPHA, STILL_MPS, desired_velocity_at, goal_fade_at, line_fade_at, rotate_at
+from fepf_pymunk.controllers.fields import (ALPHA, STILL_MPS, course_end_at, desired_velocity_at, goal_fade_at,
+                                            line_fade_at, rotate_at)
 from fepf_pymunk.ellipse import nearest_at, segment_meets_at
 from fepf_pymunk.fuzzy import PACKED_WIDTH, MamdaniFIS, infer_at
 from fepf_pymunk.geometry import (PREFILTER, disc_surface_at, hull_surface_at, segment_disc_distance_at,
@@ -396,6 +397,15 @@ def _line_distance(px, py, qx, qy, discs, hulls, index, k):
 
 
 @njit(cache=True, _nrt=False)
+def _route_gap(px, py, gx, gy, vx, vy, discs, hulls, index, k):
+    """The line fade's distance (fields.line_fade): the nearer of the line to the goal and
+    the UAV's course over COURSE_S to static obstacle k."""
+    ex, ey = course_end_at(px, py, vx, vy)
+    return min(_line_distance(px, py, gx, gy, discs, hulls, index, k), _line_distance(px, py, ex, ey, discs, hulls,
+                                                                                     index, k))
+
+
+@njit(cache=True, _nrt=False)
 def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, sin_a, params, fade):
     """One interaction: direction to the obstacle point, Algorithm 1's sign (the faster of
     the two decides), FIS-2's magnitude times ``fade`` (1, or the goal fade); adds m_r R
@@ -420,7 +430,7 @@ def _push(acc, d, tx, ty, xi, yi, ri, hx, hy, si, is_uav, hjx, hjy, sj, cos_a, s
 
 
 @njit(cache=True, _nrt=False)
-def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
+def _static_pushes(acc, i, pos, vel, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
                    route_clear):
     """The pushes of the static obstacles in reach of UAV i, by index (the obstacle grid
     pre-selects, the exact clearance decides); the two of a blocking pair it sees as one
@@ -465,8 +475,8 @@ def _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, inde
                 g_surf, _, _ = _obstacle_surface(goals[i, 0], goals[i, 1], discs, hulls, index, k)
                 fade = goal_fade_at(max(d, 0.0), g_surf - ri, goal_dist, threshold)
             elif routed:   # the gap of the straight line to the route's point
-                fade = line_fade_at(_line_distance(xi, yi, goals[i, 0], goals[i, 1], discs, hulls, index, k) - ri,
-                                    route_clear)
+                fade = line_fade_at(_route_gap(xi, yi, goals[i, 0], goals[i, 1], vel[i, 0], vel[i, 1], discs, hulls,
+                                               index, k) - ri, route_clear)
             _push(acc, d, tx, ty, xi, yi, ri, heading[i, 0], heading[i, 1], speed[i], False, 0.0, 0.0, 0.0,
                   consts[C_COS], consts[C_SIN], params, fade)
 
@@ -535,17 +545,17 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
             j = near_j[u]
             _push(acc, near_d[u], pos[j, 0], pos[j, 1], xi, yi, ri, hx, hy, si, True, heading[j, 0], heading[j, 1],
                   speed[j], cos_a, sin_a, params, 1.0)
-        _static_pushes(acc, i, pos, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
+        _static_pushes(acc, i, pos, vel, radii, heading, speed, goals, discs, hulls, index, ell, user, consts, params,
                        clear[i])
         for b in range(n_pairs):
             if user[b, i]:
                 fade = 1.0
                 if routed:   # as the more pushing of its two obstacles (fields.line_fade)
-                    gx, gy = goals[i, 0], goals[i, 1]
-                    fade = max(line_fade_at(_line_distance(xi, yi, gx, gy, discs, hulls, index, int(ell[b, E_FIRST]))
+                    gx, gy, ux, uy = goals[i, 0], goals[i, 1], vel[i, 0], vel[i, 1]
+                    fade = max(line_fade_at(_route_gap(xi, yi, gx, gy, ux, uy, discs, hulls, index, int(ell[b, E_FIRST]))
                                             - ri, clear[i]),
-                               line_fade_at(_line_distance(xi, yi, gx, gy, discs, hulls, index, int(ell[b, E_SECOND]))
-                                            - ri, clear[i]))
+                               line_fade_at(_route_gap(xi, yi, gx, gy, ux, uy, discs, hulls, index,
+                                                       int(ell[b, E_SECOND])) - ri, clear[i]))
                 _push(acc, e_work[b, i, 0], e_work[b, i, 1], e_work[b, i, 2], xi, yi, ri, hx, hy, si, False,
                       0.0, 0.0, 0.0, cos_a, sin_a, params, fade)
         field[i, 0] += acc[0]
