@@ -15,6 +15,12 @@ and measures it with the same metrics. What a fair user would give it:
   polygon is inflated by the other half, so an agent that respects ORCA's constraints
   keeps tau from other UAVs and from obstacles alike.
 
+In a routed world (``[world] route = "auto"``) ORCA steers by what every controller
+steers by (the steering set: the convex pieces of the true shapes), heads for the point
+the shared route layer (routes.py) gives it instead of planning its own, and its
+obstacles are not grown: the route already keeps r + tau from them, and growing them
+again would shut every passage the route takes at that clearance.
+
 pyrvo has no physics: a contact is counted when two bodies' true shapes start to overlap,
 checked after every step.
 """
@@ -44,6 +50,8 @@ class OrcaParams:
     corner_margin: float = 1.0       # [m] waypoints sit this far outside the inflated corners
     replan_s: float = 0.5            # [s] a UAV's route is planned again at most this often
     plan_routes: bool = True         # False: always head straight for the goal (plain ORCA)
+    obstacle_pad: float | None = None  # [m] obstacles grown by this; None: half the threshold (the other
+    #                                    half is in the ORCA radius), so obstacles keep tau like UAVs do
     threshold: float = Uncertainty().tau1  # [m] tau: half of it is added to each ORCA radius
 
 
@@ -85,7 +93,8 @@ class OrcaSpace:
                                params.time_horizon, params.time_horizon_obst, float(self.orca_radii[i]),
                                float(u.speed), (0.0, 0.0))
         # what ORCA steers by: the hulls, or the convex pieces of the true shapes (world.steering)
-        self.polygons = [inflate(_polygon(o), params.threshold / 2) for o in world.steering_specs]
+        pad = params.threshold / 2 if params.obstacle_pad is None else params.obstacle_pad
+        self.polygons = [inflate(_polygon(o), pad) if pad > 0 else _polygon(o) for o in world.steering_specs]
         for poly in self.polygons:
             self.sim.add_obstacle([tuple(map(float, p)) for p in poly])
         self.sim.process_obstacles()
@@ -237,7 +246,9 @@ class OrcaPilot:
 
     def make_engine(self, world: WorldSpec) -> OrcaSpace:
         from dataclasses import replace
-        params = self.params if world.route == "none" else replace(self.params, plan_routes=False)
+        # a routed world: the route layer plans (keeping r + tau), and obstacles are not grown
+        # again, or every passage the route takes at r + tau would be too narrow for ORCA
+        params = self.params if world.route == "none" else replace(self.params, plan_routes=False, obstacle_pad=0.0)
         self.engine = OrcaSpace(world, params)
         self._routes = {}  # UAV -> (when planned [s], waypoint)
         return self.engine
