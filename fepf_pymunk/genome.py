@@ -80,11 +80,14 @@ class Design:
     repulsive_max: float = REPULSIVE_MAX
     monotone_rules: bool = False
     goal_fade: bool = False
+    close_floor: int = 1     # Table II's OBSDIST Close row is at least this term (1 Zero: free; 2 Medium; 3 Large)
 
     def __post_init__(self):
         if not (math.isfinite(self.repulsive_max) and self.repulsive_max > REPULSIVE_MID_RANGE[1]):
             raise ValueError(f"repulsive_max must be a number above {REPULSIVE_MID_RANGE[1]:g}, "
                              f"got {self.repulsive_max}")
+        if self.close_floor not in (1, 2, 3):
+            raise ValueError(f"close_floor must be 1, 2 or 3 (Zero, Medium, Large), got {self.close_floor}")
 
 
 DESIGNS = {"paper": Design(), "safe": Design(SAFE_REPULSIVE_MAX, True, True)}
@@ -110,6 +113,26 @@ def monotone_repulsion(genome: np.ndarray) -> np.ndarray:
     for i, j in _TABLE_II_FREE:
         g[_TABLE_II_GENE[i, j] - 1] = table[i, j]
     return g
+
+
+def close_floor(genome: np.ndarray, floor: int) -> np.ndarray:
+    """The genome with every cell of Table II's OBSDIST Close row raised to at least term
+    ``floor`` (``Design.close_floor``). Why: the safe-design models' last grazes were UAVs
+    sliding along a face they were nearly parallel to, where "OBSDIST Close and ANGDIFF
+    Medium / Large" fired Zero or Medium (docs/safety.md): a close obstacle must push
+    whatever the angle. Only ever raises a push."""
+    g = np.array(genome, dtype=float)
+    for j in range(3):
+        k = _TABLE_II_GENE[0, j] - 1
+        g[k] = max(g[k], float(floor))
+    return g
+
+
+def repair(genome: np.ndarray, design: "Design") -> np.ndarray:
+    """The genome mapped into ``design``'s genome space: the Close row's floor, then a
+    monotone Table II when the design asks for one (both only raise pushes)."""
+    g = close_floor(genome, design.close_floor) if design.close_floor > 1 else np.array(genome, dtype=float)
+    return monotone_repulsion(g) if design.monotone_rules else g
 
 
 def is_monotone(genome: np.ndarray) -> bool:

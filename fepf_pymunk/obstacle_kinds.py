@@ -262,10 +262,23 @@ def edge_walls(size: tuple[float, float], thickness: float = WALL_THICKNESS_M) -
 KINDS: dict[str, type[ObstacleSpec]] = {k.kind: k for k in (Circle, Polygon, PointCloud)}
 
 
+def draw_obstacles(obstacles, steering: str, canvas: Canvas) -> None:
+    """Every obstacle's true shape and the outline the controllers steer by: its hull, or
+    with ``steering = "pieces"`` the convex pieces of a concave polygon."""
+    for o in obstacles:
+        pieces = o.steering_pieces() if steering == "pieces" and o.disc() is None else None
+        if pieces is None or len(pieces) == 1:
+            o.draw(canvas)
+            continue
+        canvas.solid(o.outline())
+        for piece in pieces:
+            canvas.hull(piece)
+
+
 def toml_entry(o: ObstacleSpec, pair, num) -> str:
     """The ``key = value`` line of an obstacle in a world file."""
     return f"{o.kind} = {o.toml_value(pair, num)}"
 
 
-__all__ = ["Canvas", "Circle", "KINDS", "ObstacleSpec", "PointCloud", "Polygon", "WALL_THICKNESS_M", "Wall", "edge_walls",
+__all__ = ["Canvas", "Circle", "KINDS", "draw_obstacles", "ObstacleSpec", "PointCloud", "Polygon", "WALL_THICKNESS_M", "Wall", "edge_walls",
            "toml_entry"]

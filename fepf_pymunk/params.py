@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from fepf_pymunk.errors import InputError
-from fepf_pymunk.genome import REPULSIVE_MAX, Design, GenomeError, check_genome, is_monotone
+from fepf_pymunk.genome import REPULSIVE_MAX, Design, GenomeError, check_genome, close_floor, is_monotone
 from fepf_pymunk.schema import Table, check_number, read_toml
 from fepf_pymunk.thresholds import Uncertainty
 
@@ -78,11 +78,15 @@ def parse_params(data: dict, source: str) -> FepfParams:
     fade = fepf.raw("goal_fade", False)
     if not isinstance(fade, bool):
         raise fepf.error("goal_fade", f"must be true or false, got {fade!r}")
+    floor = fepf.integer("close_floor", 1, minimum=1, maximum=3)
     fepf.finish()
     try:
-        design = Design(repulsive_max, monotone, fade)
+        design = Design(repulsive_max, monotone, fade, floor)
     except ValueError as exc:
         raise InputError(source, "fepf.repulsive_max", str(exc)) from None
+    if floor > 1 and not np.array_equal(close_floor(genome, floor), genome):
+        raise InputError(source, "fepf.genome", f"close_floor is {floor} but a cell of Table II's OBSDIST Close row "
+                                                f"(P20-P22) is below it")
     if monotone and not is_monotone(genome):
         raise InputError(source, "fepf.genome", "monotone_rules is true but Table II (P20-P25) is not monotone: a "
                                                 "closer or more head-on cell has a weaker term")
@@ -135,6 +139,8 @@ def format_params(genome: np.ndarray, threshold: str | float, provenance: dict,
         lines.append(f"repulsive_max = {design.repulsive_max!r}   # FIS-2's output universe top (genome.Design)")
         lines.append(f"monotone_rules = {value(design.monotone_rules)}   # Table II monotone (genome.Design)")
         lines.append(f"goal_fade = {value(design.goal_fade)}   # obstacles beyond the goal push less (genome.Design)")
+        if design.close_floor > 1:
+            lines.append(f"close_floor = {design.close_floor}   # Table II's OBSDIST Close row at least this term")
     if uncertainty is not None:
         lines += ["", "[uncertainty]", f"max_radius_m = {uncertainty.max_radius_m!r}",
                   f"modelling = {uncertainty.modelling!r}", f"environmental = {uncertainty.environmental!r}"]

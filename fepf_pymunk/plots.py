@@ -108,9 +108,11 @@ class AxesCanvas:
 
 
 def _draw_obstacles(ax, world) -> None:
-    canvas = AxesCanvas(ax)
-    for o in world.obstacles:
-        o.draw(canvas)
+    from fepf_pymunk.obstacle_kinds import draw_obstacles
+    draw_obstacles(world.obstacles, world.steering, AxesCanvas(ax))
+
+
+LABELLED_OBSTACLES = 30   # a world with more obstacles than this is drawn without their names
 
 
 def plot_trajectories(flights, path, title: str | None = None, follow: int | None = None) -> None:
@@ -136,6 +138,8 @@ def plot_trajectories(flights, path, title: str | None = None, follow: int | Non
         ax.plot([], [], style, color="0.2",
                 label=f"{flight.controller}: {home}/{len(world.uavs)} home, {total:.1f} m"
                       + (f", {contacts} contacts" if contacts else ""))
+    for i, route in enumerate(flights[0].routes):   # a routed flight: each UAV's first route, dotted
+        ax.plot(route[:, 0], route[:, 1], ":", color=cmap(i % 10), lw=0.9, alpha=0.8, zorder=2)
     if follow is not None and flights[0].seen_positions is not None:
         f = flights[0]
         alive = np.flatnonzero(f.active[:, follow])
@@ -156,13 +160,23 @@ def plot_world(world, path) -> None:
     fig, ax = figure(figsize=(6.5, 6.5 * world.size[1] / world.size[0] + 0.4))
     _draw_obstacles(ax, world)
     cmap = matplotlib.colormaps["tab10"]
+    routes = None
+    if world.route != "none":   # a routed world: the routes the UAVs would start on (tau1)
+        from fepf_pymunk.routes import route_plan
+        from fepf_pymunk.thresholds import Uncertainty
+        plan = route_plan(world, Uncertainty().tau1)
+        routes = [plan.route(i, *plan.start(i)) for i in range(len(world.uavs))]
     for i, u in enumerate(world.uavs):
         c = cmap(i % 10)
-        ax.plot([u.start[0], u.goal[0]], [u.start[1], u.goal[1]], ":", color=c, lw=1)
+        line = routes[i] if routes is not None else np.array([u.start, u.goal])
+        ax.plot(line[:, 0], line[:, 1], ":", color=c, lw=1)
         ax.plot(*u.start, "o", color=c, ms=5)
         ax.plot(*u.goal, "*", color=c, ms=11, mec="k", mew=0.5)
         ax.annotate(u.name, u.start, textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
-    for o in world.obstacles:
+    named = world.file_obstacles if len(world.file_obstacles) <= LABELLED_OBSTACLES else ()
+    for o in named:
         ax.annotate(o.name, o.top(), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
                     fontsize=7, color="0.2", zorder=5)
-    _finish(fig, ax, world, f"{world.name}: {len(world.uavs)} UAVs, {len(world.obstacles)} obstacles", path)
+    what = f"{len(world.file_obstacles)} obstacles" + (", walled" if world.walls else "") + (
+        ", routed (tau1)" if routes is not None else "")
+    _finish(fig, ax, world, f"{world.name}: {len(world.uavs)} UAVs, {what}", path)

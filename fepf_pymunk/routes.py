@@ -471,15 +471,23 @@ class RoutePlan:
 
 
 
+PLAN_CACHE_SIZE = 256   # route plans kept per process (the GA's worlds, a comparison's)
+_plans: dict[tuple, RoutePlan] = {}
+
+
 def route_plan(world: "WorldSpec", threshold: float) -> RoutePlan:
-    """The world's plan for a threshold, kept on the world (a frozen spec keeps derived
-    data the same way ``functools.cached_property`` does): the graphs and goal trees are
-    built once per world, however many flights fly it (the GA flies it thousands of times)."""
-    cache = world.__dict__.setdefault("_route_plans", {})
-    key = round(float(threshold), 12)
-    if key not in cache:
-        cache[key] = RoutePlan(world, float(threshold))
-    return cache[key]
+    """The plan of a world's geometry (region, walls, obstacles, UAVs) for a threshold,
+    built once per process however many flights fly it (the GA flies each world thousands
+    of times, each time a fresh copy sent to a worker): a plan is a pure function of those,
+    its graphs and goal trees built when first asked for."""
+    key = (world.size, world.walls, world.obstacles, tuple((u.start, u.goal, u.radius) for u in world.uavs),
+           round(float(threshold), 12))
+    plan = _plans.get(key)
+    if plan is None:
+        if len(_plans) >= PLAN_CACHE_SIZE:
+            _plans.pop(next(iter(_plans)))
+        plan = _plans[key] = RoutePlan(world, float(threshold))
+    return plan
 
 
 # --------------------------------------------------------------------------- following

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import functools
 import json
 import math
 import time
@@ -29,6 +30,7 @@ import numpy as np
 from fepf_pymunk import __version__, atomic
 from fepf_pymunk.errors import InputError, guarded
 from fepf_pymunk.genome import DESIGNS, IS_INTEGER, LOWER, N_GENES, UPPER, Design, check_genome, monotone_repulsion
+from fepf_pymunk.genome import repair as genome_repair
 from fepf_pymunk.params import format_params, load_params
 from fepf_pymunk.progress import Progress
 from fepf_pymunk.thresholds import Uncertainty
@@ -120,8 +122,11 @@ def next_generation(pop: np.ndarray, fitness: np.ndarray, s: GASettings, rng: np
 
 
 def repair_for(design: Design):
-    """The operators' repair for a design: monotone Table II, or none."""
-    return monotone_repulsion if design.monotone_rules else _same
+    """The operators' repair for a design (genome.repair: the Close row's floor, a monotone
+    Table II), or none."""
+    if design.close_floor == 1:   # exactly as before the floor existed
+        return monotone_repulsion if design.monotone_rules else _same
+    return functools.partial(genome_repair, design=design)
 
 
 # --- the run ---------------------------------------------------------------------------
@@ -319,6 +324,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--repulsive-max", type=float, help="override the design's m_r universe top")
     p.add_argument("--monotone-rules", choices=("on", "off"), help="override the design's rule constraint")
     p.add_argument("--goal-fade", choices=("on", "off"), help="override the design's goal fade")
+    p.add_argument("--close-floor", type=int, choices=(1, 2, 3),
+                   help="Table II's OBSDIST Close row at least this term: 1 Zero (free, default), 2 Medium, 3 Large")
     p.add_argument("--time-weight", type=float, help="the fitness's time term (default: 0 paper, 1 safe)")
     p.add_argument("--video", type=Path, metavar="DIR", help="write MP4s of the final best genome on every world")
     p.add_argument("--video-every", type=int, default=0, metavar="N",
@@ -387,7 +394,8 @@ def _main(args) -> int:
     try:
         design = Design(base.repulsive_max if args.repulsive_max is None else args.repulsive_max,
                         base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on",
-                        base.goal_fade if args.goal_fade is None else args.goal_fade == "on")
+                        base.goal_fade if args.goal_fade is None else args.goal_fade == "on",
+                        base.close_floor if args.close_floor is None else args.close_floor)
     except ValueError as exc:
         raise InputError(args.out, "--repulsive-max", str(exc)) from None
     time_weight = DESIGN_TIME_WEIGHT[args.design] if args.time_weight is None else args.time_weight
@@ -448,6 +456,7 @@ def _main(args) -> int:
         "repulsive_max": design.repulsive_max,
         "monotone_rules": design.monotone_rules,
         "goal_fade": design.goal_fade,
+        **({"close_floor": design.close_floor} if design.close_floor > 1 else {}),
         "time_weight": time_weight,
         **({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds} if args.disturbance else {}),
         "included": list(args.include),  # genomes put into generation 0

@@ -15,6 +15,7 @@ import numpy as np
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
+from fepf_pymunk.obstacle_kinds import draw_obstacles  # noqa: E402
 from fepf_pymunk.render.viewport import Viewport  # noqa: E402
 from fepf_pymunk.simulation import Flight  # noqa: E402
 
@@ -99,9 +100,7 @@ class Scene:
         for gy in np.arange(GRID_M, world.size[1], GRID_M):
             pygame.draw.line(surf, GRID, vp.to_px([0.0, gy]), vp.to_px([world.size[0], gy]))
         pygame.draw.rect(surf, HULL, pygame.Rect(x0, y0, x1 - x0, y1 - y0), 1)
-        canvas = SurfaceCanvas(surf, vp)
-        for o in world.obstacles:
-            o.draw(canvas)
+        draw_obstacles(world.obstacles, world.steering, SurfaceCanvas(surf, vp))
         for i, u in enumerate(world.uavs):
             g = vp.to_px(u.goal)
             r = max(3.0, vp.length(world.goal_tolerance))
@@ -175,6 +174,11 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
             head = [tip, tip - 6 * np.array([math.cos(ang - 0.45), math.sin(ang - 0.45)]),
                     tip - 6 * np.array([math.cos(ang + 0.45), math.sin(ang + 0.45)])]
             pygame.draw.polygon(surf, colour(i), [tuple(p) for p in head])
+        if f.targets is not None:   # a routed flight: a thin line to the route's point it heads for
+            target = vp.to_px(f.targets[min(k, len(f.targets) - 1), i])
+            pygame.draw.line(surf, _blend(colour(i), REGION, 0.4), c, target, 1)
+            pygame.draw.polygon(surf, colour(i), [(target[0], target[1] - 4), (target[0] + 4, target[1]),
+                                                  (target[0], target[1] + 4), (target[0] - 4, target[1])], 1)
         if i == scene.follow:
             pygame.draw.circle(surf, TEXT, c, max(8.0, vp.length(u.radius + tau) + 4), 2)
         label = scene._once(("label", i), lambda: scene.font(max(13, surf.get_width() // 70)).render(u.name, True,
