@@ -274,6 +274,8 @@ def convex_pieces(poly: np.ndarray) -> list[np.ndarray]:
     poly = ccw(dedupe_consecutive(poly))
     if is_convex(poly):
         return [poly]
+    if is_rectilinear(poly):
+        return rectangles(poly)
     index = {(float(x), float(y)): k for k, (x, y) in enumerate(poly)}
     pieces = [[index[(float(x), float(y))] for x, y in t] for t in triangulate(poly)]
     boundary = {(k, (k + 1) % len(poly)) for k in range(len(poly))}
@@ -299,6 +301,41 @@ def convex_pieces(poly: np.ndarray) -> list[np.ndarray]:
                 merged = True
                 break
     return [_drop_collinear(poly[q]) for q in pieces]
+
+
+def is_rectilinear(poly: np.ndarray) -> bool:
+    """Every edge horizontal or vertical (a grid map's polygons)."""
+    d = following(poly) - poly
+    return bool(((d[:, 0] == 0) | (d[:, 1] == 0)).all())
+
+
+def rectangles(poly: np.ndarray) -> list[np.ndarray]:
+    """A rectilinear polygon as rectangles: horizontal slabs between its vertices' heights
+    (shapely's clip), each slab's pieces merged with the one above when they span the same
+    x. Fewer and fatter pieces than triangles merged (a grid map's staircase is a stack of
+    rectangles, not a fan of slivers)."""
+    import shapely
+    from shapely.geometry import Polygon as ShapelyPolygon
+    shape = ShapelyPolygon(poly)
+    ys = np.unique(poly[:, 1])
+    x0, x1 = float(poly[:, 0].min()), float(poly[:, 0].max())
+    open_: dict[tuple[float, float], list[float]] = {}   # x-span -> [bottom, top] of the rectangle growing up
+    done: list[tuple[float, float, float, float]] = []
+    for lo, hi in zip(ys[:-1], ys[1:]):
+        part = shapely.clip_by_rect(shape, x0, float(lo), x1, float(hi))
+        spans = sorted({(float(g.bounds[0]), float(g.bounds[2])) for g in getattr(part, "geoms", [part])
+                        if not g.is_empty and g.area > 0})
+        for span in list(open_):
+            if span not in spans:
+                bottom, top = open_.pop(span)
+                done.append((span[0], bottom, span[1], top))
+        for span in spans:
+            if span in open_ and open_[span][1] == lo:
+                open_[span][1] = float(hi)
+            else:
+                open_[span] = [float(lo), float(hi)]
+    done += [(span[0], b, span[1], t) for span, (b, t) in open_.items()]
+    return [np.array([[a, b], [c, b], [c, d], [a, d]], dtype=float) for a, b, c, d in sorted(done, key=lambda r: (r[1], r[0]))]
 
 
 def is_convex(poly: np.ndarray) -> bool:

@@ -80,7 +80,8 @@ class Flight:
     threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
     gave_up: bool = False      # ended early by give_up_after
     seed: int | None = None
-    clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot), "controller", "physics"
+    clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot; "route" is part of it:
+    #   building and following routes), "controller", "physics"
     record_every: int = 1      # K: every K-th state was recorded (and the last)
     recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
     gusts: tuple[Gust, ...] = ()  # every gust of the flight (disturbance.py), the random ones included
@@ -260,9 +261,12 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     meter.measure(slot_pos[0], slot_act[0])
     arrival = np.full(n, np.nan)
     follower = None
+    t_route = 0.0   # [s] of wall time: building the routes (once per world and process) and following them
     if world.route != "none":  # routes.py: each UAV heads for the farthest point of its route it sees
         from fepf_pymunk.routes import RouteFollower, route_plan
+        t_route = clock_start = _time.perf_counter()
         follower = RouteFollower(route_plan(world, float(threshold)), world.dt)
+        t_route = _time.perf_counter() - clock_start
     route_lengths = None if follower is None else np.array([np.hypot(*np.diff(r, axis=0).T).sum()
                                                             for r in follower.routes])
     book, path, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
@@ -298,7 +302,9 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             if seen_log is not None and kept >= 0:
                 seen_log[kept] = obs.positions
         if follower is not None:  # the route's next point as the goal, the route to go as the distance
+            t_r = clock()
             obs = follower.steer(obs)
+            t_route += clock() - t_r
             np.copyto(togo, follower.togo)
             if target_log is not None and kept >= 0:
                 target_log[kept] = obs.goals
@@ -360,7 +366,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed,
-                  clock={"observe": t_observe, "controller": t_controller, "physics": t_physics},
+                  clock={"observe": t_observe, "controller": t_controller, "physics": t_physics, "route": t_route},
                   threshold=float(threshold), threshold_reading=threshold_reading,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded],

@@ -110,6 +110,18 @@ def test_convex_pieces_are_convex_and_tile_the_polygon(seed):
     assert len(pieces) < len(poly) - 2   # fewer than the triangles
 
 
+def test_a_grid_polygon_is_cut_into_rectangles():
+    from fepf_pymunk.gridmap import blocked_polygons
+    rng = np.random.default_rng(4)
+    blocked = rng.random((20, 20)) < 0.45
+    for poly in blocked_polygons(blocked):
+        pieces = convex_pieces(poly)
+        assert all(len(p) == 4 and is_convex(p) for p in pieces)
+        union = shapely.union_all([ShapelyPolygon(p) for p in pieces])
+        assert union.symmetric_difference(ShapelyPolygon(poly)).area < 1e-9
+        assert sum(signed_area(p) for p in pieces) == pytest.approx(signed_area(poly))
+
+
 def test_graph_edges_are_every_tangent_visible_pair():
     world = walled()
     plan = RoutePlan(world, 2.0)
