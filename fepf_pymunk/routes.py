@@ -20,7 +20,7 @@ search (docs/clutter.md): exact, no resolution to choose, and small (a 256 x 256
 the benchmark's kind has a few thousand corners).
 
 The plan (``RoutePlan``): for each UAV, a shortest-path tree from its goal over the graph
-(Dijkstra from the corners the goal sees), so the best next corner from *anywhere* is the
+(Dijkstra, scipy.sparse.csgraph, from the corners the goal sees), so the best next corner from *anywhere* is the
 visible corner minimising distance plus distance-to-go, found by testing corners in the
 order of that key (the first visible one is the best). A UAV whose start and goal do not
 connect with ``delta = r + tau`` is planned again with ``r + tau / 2``, then ``r`` plus a
@@ -291,74 +291,41 @@ def visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, item
 
 # ---------------------------------------------------------------------- the goal trees
 @njit(cache=True)
-def goal_tree(corners, neighbours, indptr, indices, weights, gx, gy, cg, delta, segments, discs, grid, start,
-              items, stamp):
-    """Dijkstra from a goal over the graph: each corner's route length to the goal and its
-    successor on the way (GOAL: straight to the goal; UNREACHED). The goal's edges go to
-    the corners it sees that are tangent there."""
-    v = corners.shape[0]
-    dist = np.full(v, np.inf)
-    succ = np.full(v, UNREACHED, dtype=np.int64)
-    heap_d = np.empty(v + indices.shape[0] + 1)
-    heap_n = np.empty(v + indices.shape[0] + 1, dtype=np.int64)
-    size = 0
-    for c in range(v):
+def goal_sources(corners, neighbours, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
+    """The corners a goal sees and that are tangent toward it, and their distances: the
+    goal's edges in its tree's search."""
+    src = []
+    for c in range(corners.shape[0]):
         cx, cy = corners[c, 0], corners[c, 1]
-        if not _tangent_at(cx, cy, neighbours[c], gx, gy):
-            continue
-        if visible_at(cx, cy, delta, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
-            d = math.hypot(gx - cx, gy - cy)
-            if d < dist[c]:
-                dist[c] = d
-                succ[c] = GOAL
-                size = _push(heap_d, heap_n, size, d, c)
-    done = np.zeros(v, dtype=np.bool_)
-    while size:
-        d, c, size = _pop(heap_d, heap_n, size)
-        if done[c]:
-            continue
-        done[c] = True
-        for e in range(indptr[c], indptr[c + 1]):
-            nb = indices[e]
-            nd = d + weights[e]
-            if nd < dist[nb]:
-                dist[nb] = nd
-                succ[nb] = c
-                size = _push(heap_d, heap_n, size, nd, nb)
-    return dist, succ
+        if _tangent_at(cx, cy, neighbours[c], gx, gy) and \
+                visible_at(cx, cy, delta, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
+            src.append(c)
+    out = np.empty(len(src), dtype=np.int64)
+    dist = np.empty(len(src))
+    for k in range(len(src)):
+        out[k] = src[k]
+        dist[k] = max(math.hypot(gx - corners[src[k], 0], gy - corners[src[k], 1]), 1e-12)
+    return out, dist
 
 
-@njit(cache=True, _nrt=False)
-def _push(heap_d, heap_n, size, d, n):
-    k = size
-    heap_d[k], heap_n[k] = d, n
-    while k > 0:
-        parent = (k - 1) >> 1
-        if heap_d[parent] <= heap_d[k]:
-            break
-        heap_d[parent], heap_d[k] = heap_d[k], heap_d[parent]
-        heap_n[parent], heap_n[k] = heap_n[k], heap_n[parent]
-        k = parent
-    return size + 1
-
-
-@njit(cache=True, _nrt=False)
-def _pop(heap_d, heap_n, size):
-    d, n = heap_d[0], heap_n[0]
-    size -= 1
-    heap_d[0], heap_n[0] = heap_d[size], heap_n[size]
-    k = 0
-    while True:
-        left = 2 * k + 1
-        if left >= size:
-            break
-        child = left if left + 1 >= size or heap_d[left] <= heap_d[left + 1] else left + 1
-        if heap_d[k] <= heap_d[child]:
-            break
-        heap_d[child], heap_d[k] = heap_d[k], heap_d[child]
-        heap_n[child], heap_n[k] = heap_n[k], heap_n[child]
-        k = child
-    return d, n, size
+def goal_tree(graph: RouteGraph, goal, goal_clearance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each corner's route length to ``goal`` and its successor on the way (GOAL: straight
+    to the goal; UNREACHED): Dijkstra (scipy.sparse.csgraph) from the goal, a node joined
+    to the corners it sees (``goal_sources``), over the graph."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+    v = graph.size
+    gx, gy = float(goal[0]), float(goal[1])
+    src, w = goal_sources(graph.corners, graph.neighbours, gx, gy, float(goal_clearance), graph.delta,
+                          *graph.clearance.arrays)
+    if not len(src):
+        return np.full(v, np.inf), np.full(v, UNREACHED, dtype=np.int64)
+    indptr = np.concatenate([graph.indptr, [graph.indptr[-1] + len(src)]])
+    m = csr_matrix((np.concatenate([graph.weights, w]), np.concatenate([graph.indices, src]), indptr),
+                   shape=(v + 1, v + 1))
+    dist, pred = dijkstra(m, directed=True, indices=v, return_predecessors=True)
+    succ = np.where(pred[:v] == v, GOAL, np.where(pred[:v] < 0, UNREACHED, pred[:v])).astype(np.int64)
+    return dist[:v].copy(), succ
 
 
 @njit(cache=True)
@@ -421,8 +388,7 @@ class RoutePlan:
             gx, gy = self.world.uavs[i].goal
             c = g.clearance
             cg = float(point_clearance(gx, gy, *c.arrays))
-            self.trees[key] = goal_tree(g.corners, g.neighbours, g.indptr, g.indices, g.weights, float(gx), float(gy),
-                                        cg, g.delta, *c.arrays)
+            self.trees[key] = goal_tree(g, (gx, gy), cg)
         return self.trees[key]
 
     def entry(self, level: int, i: int, p) -> int:
@@ -680,8 +646,7 @@ def lower_bounds(world: "WorldSpec") -> np.ndarray:
             continue
         if not graph.size:
             continue
-        dist, _ = goal_tree(graph.corners, graph.neighbours, graph.indptr, graph.indices, graph.weights, gx, gy, delta,
-                            delta, *clearance.arrays)
+        dist, _ = goal_tree(graph, (gx, gy), delta)
         c = best_entry(sx, sy, delta, gx, gy, delta, graph.corners, dist, delta, *clearance.arrays)
         if c >= 0:
             out[i] = math.hypot(graph.corners[c, 0] - sx, graph.corners[c, 1] - sy) + dist[c]

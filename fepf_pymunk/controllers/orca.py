@@ -200,14 +200,38 @@ class OrcaSpace:
             for a, b in zip(*np.nonzero(np.triu(gap <= 0, k=1))):
                 now.add((int(act[a]), int(act[b])))
         if len(self.world.obstacles) and len(act):
-            dist, _ = self.world.obstacle_set.surface(p, hull=False)
-            for a, k in zip(*np.nonzero(dist - r[:, None] <= 0)):
-                now.add((int(act[a]), -1 - int(k)))
+            ai, ki = self._obstacle_candidates(p, r)
+            if len(ai):
+                dist, _ = self.world.obstacle_set.surface_pairs(p[ai], ki, hull=False)
+                for a, k in zip(ai[dist - r[ai] <= 0], ki[dist - r[ai] <= 0]):
+                    now.add((int(act[a]), -1 - int(k)))
         names = [u.name for u in self.world.uavs]
         for a, b in sorted(now - self._touching):
             other = names[b] if b >= 0 else self.world.obstacles[-1 - b].name
             self.contacts.append(Contact(self.time, names[a], other, a, b))
         self._touching = now
+
+    def _obstacle_candidates(self, p: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(UAV row, obstacle) pairs whose enclosing circles overlap: a k-d tree for the
+        ordinary obstacles, every UAV for the few large ones (edge walls)."""
+        obstacles = self.world.obstacle_set
+        br = obstacles.bound_radius
+        if not hasattr(self, "_large"):
+            cut = float(np.percentile(br, 95))
+            self._large = np.flatnonzero(br > cut)
+            self._reach = cut
+        near = obstacles.bound_tree.query_ball_point(p, float(r.max()) + self._reach)
+        ai = np.repeat(np.arange(len(p)), [len(n) for n in near])
+        ki = np.array([k for n in near for k in n], dtype=int)
+        if len(self._large):
+            ai = np.concatenate([ai, np.repeat(np.arange(len(p)), len(self._large))])
+            ki = np.concatenate([ki, np.tile(self._large, len(p))])
+        if not len(ai):
+            return ai, ki
+        gap = np.hypot(*(p[ai] - obstacles.bound_center[ki]).T) - br[ki] - r[ai]
+        keep = gap <= 0
+        pairs = np.unique(np.stack([ai[keep], ki[keep]], axis=1), axis=0)
+        return pairs[:, 0], pairs[:, 1]
 
     def park(self, i: int) -> None:
         """An arrived UAV leaves the airspace: ORCA keeps the agent, so it is moved far away."""
