@@ -82,8 +82,7 @@ class Clearance:
         point inside an obstacle gets its distance to the boundary)."""
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         out = np.empty(len(pts))
-        for m in range(len(pts)):
-            out[m] = point_clearance(pts[m, 0], pts[m, 1], *self.arrays)
+        _points(pts, out, *self.arrays)
         return out
 
     def segment_clear(self, p, q, threshold: float) -> bool:
@@ -161,6 +160,12 @@ def point_clearance(px, py, segments, discs, grid, start, items, stamp):
     for u in range(start[c], start[c + 1]):
         best = min(best, _item_distance(px, py, px, py, items[u], segments, discs))
     return best
+
+
+@njit(cache=True)
+def _points(pts, out, segments, discs, grid, start, items, stamp):
+    for m in range(pts.shape[0]):
+        out[m] = point_clearance(pts[m, 0], pts[m, 1], segments, discs, grid, start, items, stamp)
 
 
 @njit(cache=True, _nrt=False)

@@ -31,7 +31,7 @@ The follower (``RouteFollower``, one per flight, compiled): each step every UAV'
 moves on to the next corner of its tree as soon as that corner is visible; the target is
 checked every ``CHECK_EVERY_S``, and the UAV replans from where it is when the target is
 hidden (it was pushed off its route) or when it made no progress along its route for
-``STUCK_S``. What the controller sees: the target as its goal and the route length still
+``STUCK_S`` (then by another way than the target it was stuck on). What the controller sees: the target as its goal and the route length still
 to go as its distance to the goal (``step.Observation.goal_distance``).
 """
 
@@ -54,7 +54,7 @@ ROUTE_LEVELS = (1.0, 0.5, 0.0)  # plan with delta = r + f tau for f in turn, unt
 ROUTE_MARGIN_M = 0.1            # [m] the last level's routes keep the UAV's disc this far from obstacles
 SIMPLIFY_FRACTION = 0.1         # the grown shapes are simplified by this fraction of delta ...
 SIMPLIFY_MAX_M = 0.5            # ... at most this many metres
-MITRE_LIMIT = 2.0               # grown corners sharper than this are bevelled (shapely's mitre limit)
+MITRE_LIMIT = 1.0               # grown corners are bevelled at delta from the corner (an octagon round a square: near the shortest way round, two corners where a mitre has one)
 CIRCLE_QUAD_SEGMENTS = 4        # a grown circle is a polygon of 4 x this many sides, circumscribed
 VISIBILITY_RAMP = 1.0           # [m per m] a segment from a point closer than delta must gain clearance at
 #                                 1 / this per metre along it, up to delta (visible_at)
@@ -329,11 +329,12 @@ def goal_tree(graph: RouteGraph, goal, goal_clearance: float) -> tuple[np.ndarra
 
 
 @njit(cache=True)
-def best_entry(px, py, cp, gx, gy, cg, corners, dist, delta, segments, discs, grid, start, items, stamp):
+def best_entry(px, py, cp, gx, gy, cg, corners, dist, delta, segments, discs, grid, start, items, stamp,
+               exclude=-10):
     """Where a UAV at p should head for the goal: GOAL when it sees the goal, else the
     visible corner of least |p - c| + dist[c] (tried in that order: the first visible one
-    is the best), else NO_ROUTE."""
-    if visible_at(px, py, cp, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
+    is the best), else NO_ROUTE. ``exclude``: a target not to take again (a stuck UAV's)."""
+    if exclude != GOAL and visible_at(px, py, cp, gx, gy, cg, delta, segments, discs, grid, start, items, stamp):
         return GOAL
     v = corners.shape[0]
     key = np.empty(v)
@@ -342,8 +343,8 @@ def best_entry(px, py, cp, gx, gy, cg, corners, dist, delta, segments, discs, gr
     for c in np.argsort(key):
         if not key[c] < np.inf:
             break
-        if visible_at(px, py, cp, corners[c, 0], corners[c, 1], delta, delta, segments, discs, grid, start, items,
-                      stamp):
+        if c != exclude and visible_at(px, py, cp, corners[c, 0], corners[c, 1], delta, delta, segments, discs, grid,
+                                       start, items, stamp):
             return c
     return NO_ROUTE
 
@@ -488,6 +489,7 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
         cg = sf[i, F_GOAL_CLEAR]
         cp = point_clearance(px, py, segments, discs, grid, start, items, stamp)
         replan = False
+        stuck = False
         if t != GOAL:
             for _ in range(2):   # on to the next point of the route: at the target, or while the next is in sight
                 nxt = succ[i, t]
@@ -513,16 +515,20 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
             sf[i, F_BEST] = left
             sf[i, F_SINCE] = time
         elif time - sf[i, F_SINCE] > stuck_s:
-            replan = True
+            replan = stuck = True
         if replan:
             if si[i, S_TREE] == 0:
                 events[i] = EVENT_TREE
                 n_events += 1
             else:
                 nc = corner_off[level + 1] - off
+                # stuck (a neighbour in the way, a jam at a door): another way than the one it was on
                 t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc], delta, segments, discs,
-                               grid, start, items, stamp)
+                               grid, start, items, stamp, t if stuck and t != GOAL else -10)
                 si[i, S_REPLANS] += 1
+                if t == NO_ROUTE:   # pressed close to something: any corner a straight line reaches
+                    t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc],       # keeping
+                                   max(cp, MIN_FADE_M), segments, discs, grid, start, items, stamp)  # what it has
                 if t == NO_ROUTE:
                     t = GOAL   # nothing in sight: head for the goal until something is
                 left = _togo(px, py, gx, gy, t, off, corners, dist, i)
