@@ -448,7 +448,8 @@ def _cmd_import_map(args) -> int:
         agents = read_scen(args.scen, grid, args.agents)
         origin = f"the first {len(agents)} agents of {Path(args.scen).name}"
     else:
-        agents = random_agents(grid, args.agents if args.agents is not None else 10, np.random.default_rng(args.seed))
+        agents = random_agents(grid, args.agents if args.agents is not None else 10, np.random.default_rng(args.seed),
+                               source=args.map)
         origin = f"{len(agents)} agents on random free cells (seed {args.seed})"
     command = " ".join(["python -m fepf_pymunk import-map", args.map] + (["--scen", args.scen] if args.scen else [])
                        + (["--agents", str(args.agents)] if args.agents is not None else [])

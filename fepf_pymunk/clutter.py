@@ -77,7 +77,7 @@ def generate_layout(layout: Layout, seed: int, name: str | None = None):
     blocked = {"rooms": _rooms, "maze": _maze, "city": _city, "warehouse": _warehouse, "cells": _cells}[layout.kind](
         layout.width, layout.height, layout.share, rng)
     grid = GridMap(name, blocked, f"<generate --layout {layout.kind}>")
-    agents = random_agents(grid, layout.uavs, rng)
+    agents = random_agents(grid, layout.uavs, rng, source=f"generate --layout {layout.kind}", flag="--uavs")
     return grid_world(grid, agents, layout.cell, layout.radius, layout.speed, name=name, header=header)
 
 

@@ -173,15 +173,16 @@ def read_scen(path: str | Path, grid: GridMap, count: int | None = None) -> list
     return agents
 
 
-def random_agents(grid: GridMap, count: int, rng: np.random.Generator, source: str = "--agents") -> list[Agent]:
+def random_agents(grid: GridMap, count: int, rng: np.random.Generator, source: str = "--agents",
+                  flag: str = "--agents") -> list[Agent]:
     """``count`` agents on distinct free cells, each goal reachable from its start through
     cells that share a side (two blocked cells touching at a corner leave no gap to pass)."""
     from scipy.ndimage import label
     free = ~grid.blocked
     n_free = int(free.sum())
     if 2 * count > n_free:
-        raise InputError(source, "--agents", f"{count} agents need {2 * count} free cells (a start and a goal each); "
-                                             f"the map has {n_free}")
+        raise InputError(source, flag, f"{count} agents need {2 * count} free cells (a start and a goal each); "
+                                       f"the map has {n_free}")
     labels, _ = label(free)
     cells = np.argwhere(free)   # (y, x) in row-major order
     order = rng.permutation(len(cells))
@@ -201,8 +202,8 @@ def random_agents(grid: GridMap, count: int, rng: np.random.Generator, source: s
         used[k] = used[g] = True
         agents.append(Agent((int(x), int(y)), (int(cells[g, 1]), int(cells[g, 0]))))
     if len(agents) < count:
-        raise InputError(source, "--agents", f"the map's connected free areas hold only {len(agents)} start-goal "
-                                             f"pairs, not {count}")
+        raise InputError(source, flag, f"the map's connected free areas hold only {len(agents)} start-goal "
+                                       f"pairs, not {count}")
     return agents
 
 

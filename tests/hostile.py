@@ -63,7 +63,16 @@ WINDY = {**HEAD_ON,
                   "gust": [{"amplitude_mps": 6.0, "length_m": 40.0, "direction_deg": 90.0, "start_s": 3.0}],
                   "random_gusts": {"rate_per_s": 0.05, "amplitude_mps": 5.0, "length_m": 50.0}},
          "sensing": {"position_noise_m": 0.3, "velocity_noise_mps": 0.2, "range_m": 40.0, "delay_steps": 2}}
-BASES = (HEAD_ON, THREE_SHAPES, WINDY)
+ROUTED = {**THREE_SHAPES, "world": {**THREE_SHAPES["world"], "name": "routed", "walls": True, "route": "auto"}}
+BASES = (HEAD_ON, THREE_SHAPES, WINDY, ROUTED)
+MAPS = ("type octile\nheight 4\nwidth 6\nmap\n......\n.@@@..\n...@..\n......\n",   # a good one
+        "type octile\nheight 4\nwidth 6\nmap\n......\n.@@@..\n...@..\n",            # a row short
+        "type octile\nheight 2\nwidth 3\nmap\n.x.\n...\n",                             # an unknown symbol
+        "type grid\nheight 1\nwidth 1\nmap\n.\n", "", "type octile\nheight 99999999\nwidth 99999999\nmap\n",
+        "type octile\nheight 2\nwidth 2\nmap\n@@\n@@\n")                              # nowhere free
+SCENS = ("version 1\n0\tm.map\t6\t4\t0\t0\t5\t3\t7.0\n", "version 1\n0\tm.map\t6\t4\t2\t1\t5\t3\t7.0\n",
+         "version 1\n0\tm.map\t9\t9\t0\t0\t5\t3\t7.0\n", "version 2\n", "version 1\n0\tm.map\t6\t4\t0\t0\n",
+         "version 1\n0\tm.map\t6\t4\t0\t0\t5\t3\tnan\n")
 
 HOSTILE_NUMBERS = (0, 0.0, -0.0, -1, -1e-9, 1e-300, 1e-12, 1e-6, 1e-3, 0.5, 7, 1e3, 1e6, 1e9, 1e12, 1e200,
                    1e308, -1e308, 9223372036854775807, -9223372036854775808, math.nan, math.inf, -math.inf)
@@ -333,6 +342,9 @@ def run_command(draw) -> Example:
         ex.outputs.append(target)
     if draw(st.integers(0, 6)) == 0:
         ex.argv += ["--zoom", draw(st.sampled_from(HOSTILE_FLOATS))]
+    if draw(st.integers(0, 5)) == 0:  # the clutter reading's overrides
+        ex.argv += [draw(st.sampled_from(("--route", "--steering", "--blocking"))),
+                    draw(st.sampled_from(("auto", "none", "hull", "pieces", "paper", "passable", "x", "")))]
     if draw(st.integers(0, 4)) == 0:  # the disturbance overrides
         flag = draw(st.sampled_from(("--wind", "--turbulence", "--gusts", "--noise", "--sensing-range", "--delay")))
         value = draw(st.sampled_from(("5,0", "1e9,0", "nan,0", "x", "", "light", "severe", "2,100", "0,-1", "0.02",
@@ -345,7 +357,7 @@ def run_command(draw) -> Example:
 @st.composite
 def other_command(draw) -> Example:
     which = draw(st.sampled_from(("validate", "generate", "picture", "matrix", "explain", "compare",
-                                  "contacts", "ga", "bogus")))
+                                  "contacts", "ga", "bogus", "import-map", "layout")))
     kind, content = draw(world_file())
     files = {"world.toml": (kind, content)}
     if which == "validate":
@@ -356,6 +368,28 @@ def other_command(draw) -> Example:
                 "--seed", draw(st.sampled_from(HOSTILE_INTS)), "-o", target]
         if draw(st.booleans()):
             argv += ["--obstacles", draw(st.sampled_from(HOSTILE_INTS))]
+        return Example("cli", argv, {}, [target])
+    if which == "import-map":
+        target = _target(draw, "map.toml")
+        files = {"m.map": ("toml", draw(st.sampled_from(MAPS)))}
+        argv = ["import-map", "m.map", "-o", target]
+        if draw(st.booleans()):
+            files["m.scen"] = ("toml", draw(st.sampled_from(SCENS)))
+            argv += ["--scen", "m.scen"]
+        if draw(st.booleans()):
+            argv += ["--agents", draw(st.sampled_from(("1", "2", "0", "-1", "1000", "x")))]
+        if draw(st.integers(0, 2)) == 0:
+            argv += ["--cell", draw(st.sampled_from(("5", "0", "-1", "nan", "inf", "1e9", "0.9")))]
+        return Example("cli", argv, files, [target])
+    if which == "layout":
+        target = _target(draw, "clutter.toml")
+        argv = ["generate", "--layout", draw(st.sampled_from(("rooms", "maze", "city", "warehouse", "forest", "cells",
+                                                              "castle"))),
+                "--size", draw(st.sampled_from(("12,12", "16,10", "3,3", "5000,5000", "x", "10"))),
+                "--uavs", draw(st.sampled_from(("2", "0", "1000000", "x"))),
+                "--seed", draw(st.sampled_from(HOSTILE_INTS)), "-o", target]
+        if draw(st.booleans()):
+            argv += ["--density", draw(st.sampled_from(("0", "0.5", "1", "1.5", "-0.1", "nan")))]
         return Example("cli", argv, {}, [target])
     if which == "picture":
         target = _target(draw, "world.png")
