@@ -374,7 +374,6 @@ def _generate_layout(args) -> int:
     """generate --layout: rooms, mazes, city blocks, warehouses, forests, random cells (clutter.py)."""
     from fepf_pymunk import atomic
     from fepf_pymunk.clutter import LAYOUTS, Layout, generate_layout
-    from fepf_pymunk.gridmap import DEFAULT_CELL_M, DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS
     atomic.check_target(args.out, "--out", suffixes=(".toml",))
     _seed(args.seed, args.out)
     if args.layout not in LAYOUTS:
@@ -383,12 +382,7 @@ def _generate_layout(args) -> int:
         raise InputError(args.out, "--obstacles" if args.obstacles is not None else "--concave",
                          "shapes the paper's random world, not a clutter --layout")
     width, height = _size(args.size or "32,32", args.out)
-    cell = _positive(args.cell, DEFAULT_CELL_M, args.out, "--cell")
-    radius = _positive(args.radius, DEFAULT_RADIUS_M, args.out, "--radius")
-    speed = _positive(args.speed, DEFAULT_SPEED_MPS, args.out, "--speed")
-    if not 2 * radius < cell:
-        raise InputError(args.out, "--radius", f"a UAV ({radius:g} m) must fit in a cell ({cell:g} m) with room "
-                                               f"to spare: needs 2 x radius < cell")
+    cell, radius, speed = _cell_radius_speed(args, args.out)
     if args.density is not None and not (math.isfinite(args.density) and 0 <= args.density <= 1):
         raise InputError(args.out, "--density", f"must be between 0 and 1, got {args.density}")
     if args.uavs < 1:
@@ -418,6 +412,18 @@ def _size(spec: str, source: str) -> tuple[int, int]:
     return w, h
 
 
+def _cell_radius_speed(args, source: str) -> tuple[float, float, float]:
+    """--cell, --radius and --speed of a grid world, each checked, and a UAV that fits a cell."""
+    from fepf_pymunk.gridmap import DEFAULT_CELL_M, DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS
+    cell = _positive(args.cell, DEFAULT_CELL_M, source, "--cell")
+    radius = _positive(args.radius, DEFAULT_RADIUS_M, source, "--radius")
+    speed = _positive(args.speed, DEFAULT_SPEED_MPS, source, "--speed")
+    if not 2 * radius < cell:
+        raise InputError(source, "--radius", f"a UAV ({radius:g} m) must fit in a cell ({cell:g} m) with room "
+                                             f"to spare: needs 2 x radius < cell")
+    return cell, radius, speed
+
+
 def _positive(value: float | None, default: float, source: str, flag: str) -> float:
     if value is None:
         return default
@@ -431,16 +437,10 @@ def _cmd_import_map(args) -> int:
     import numpy as np
 
     from fepf_pymunk import atomic
-    from fepf_pymunk.gridmap import (DEFAULT_CELL_M, DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS, grid_world, random_agents,
-                                     read_map, read_scen)
+    from fepf_pymunk.gridmap import DEFAULT_RADIUS_M, DEFAULT_SPEED_MPS, grid_world, random_agents, read_map, read_scen
     atomic.check_target(args.out, "--out", suffixes=(".toml",))
     _seed(args.seed, args.map)
-    cell = _positive(args.cell, DEFAULT_CELL_M, args.map, "--cell")
-    radius = _positive(args.radius, DEFAULT_RADIUS_M, args.map, "--radius")
-    speed = _positive(args.speed, DEFAULT_SPEED_MPS, args.map, "--speed")
-    if not 2 * radius < cell:
-        raise InputError(args.map, "--radius", f"a UAV ({radius:g} m) must fit in a cell ({cell:g} m) with room "
-                                               f"to spare: needs 2 x radius < cell")
+    cell, radius, speed = _cell_radius_speed(args, args.map)
     if args.agents is not None and args.agents < 1:
         raise InputError(args.map, "--agents", f"must be at least 1, got {args.agents}")
     grid = read_map(args.map)

@@ -141,7 +141,7 @@ def read_scen(path: str | Path, grid: GridMap, count: int | None = None) -> list
     if not lines or lines[0].split() != ["version", "1"]:
         got = lines[0].strip()[:40] if lines else "an empty file"
         raise InputError(src, "line 1", f"expected 'version 1', got {got!r}")
-    agents = []
+    agents: list[Agent] = []
     for k, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -187,7 +187,7 @@ def random_agents(grid: GridMap, count: int, rng: np.random.Generator, source: s
     cells = np.argwhere(free)   # (y, x) in row-major order
     order = rng.permutation(len(cells))
     used = np.zeros(len(cells), dtype=bool)
-    agents = []
+    agents: list[Agent] = []
     for k in order:
         if len(agents) == count:
             break

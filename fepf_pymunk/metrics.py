@@ -157,8 +157,8 @@ def summarize(flight: Flight) -> dict:
         "threshold_violations": int(flight.threshold_violations[i]),
         "out_of_region": sum(1 for e in flight.exits if e.index == i),
         "longest_stall_s": _num(flight.longest_stall[i]) if len(flight.longest_stall) else None,
-        **({} if flight.route_levels is None else {"route_level": int(flight.route_levels[i]),
-                                                    "route_replans": int(flight.route_replans[i])}),
+        **({} if flight.route_levels is None or flight.route_replans is None else
+           {"route_level": int(flight.route_levels[i]), "route_replans": int(flight.route_replans[i])}),
     } for i, name in enumerate(names)]
     summary = {
         "world": world.name,

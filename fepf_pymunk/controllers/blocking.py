@@ -105,10 +105,10 @@ def _candidates(obstacles: ObstacleSet, max_gap: float) -> list[tuple[int, int]]
         tree = cKDTree(bc[small])
         for p, q in tree.query_pairs(2 * large_at + max_gap, output_type="ndarray"):
             found.add((int(min(small[p], small[q])), int(max(small[p], small[q]))))
-    for k in large:
+    for k in large.tolist():
         for m in range(n):
             if m != k:
-                found.add((int(min(k, m)), int(max(k, m))))
+                found.add((min(k, m), max(k, m)))
     return sorted((k, m) for k, m in found if np.linalg.norm(bc[k] - bc[m]) - br[k] - br[m] < max_gap)
 
 
