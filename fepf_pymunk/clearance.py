@@ -68,13 +68,14 @@ class Clearance:
             hi = np.maximum(hi, (discs[:, :2] + discs[:, 2:3]).max(axis=0))
         lo, hi = lo - 2 * margin - 1.0, hi + 2 * margin + 1.0
         extent = float(max(hi - lo))
-        cell = max(margin, extent / 1024.0, 1e-3)
+        grow = margin * (1.0 + GRID_SLACK) + GRID_SLACK * (1.0 + extent)
+        cell = max(grow, extent / 1024.0, 1e-3)   # at least the growth: _fill_grid's 3 x 3 cells cover it
         while math.ceil((hi[0] - lo[0]) / cell) * math.ceil((hi[1] - lo[1]) / cell) > GRID_MAX_CELLS:
             cell *= 1.5
         nx, ny = max(1, math.ceil((hi[0] - lo[0]) / cell)), max(1, math.ceil((hi[1] - lo[1]) / cell))
         grid = np.array([lo[0], lo[1], cell, nx, ny, margin])
         start, items = _fill_grid(np.ascontiguousarray(segments, dtype=float), np.ascontiguousarray(discs, dtype=float),
-                                  grid, margin * (1.0 + GRID_SLACK) + GRID_SLACK * (1.0 + extent))
+                                  grid, grow)
         return cls(segments, discs, grid, start, items, np.zeros(len(segments) + len(discs) + 1, dtype=np.int64))
 
     def point(self, points: np.ndarray) -> np.ndarray:
@@ -97,13 +98,17 @@ class Clearance:
 
 @njit(cache=True)
 def _fill_grid(segments, discs, grid, grow):
-    """CSR lists of the items each cell lists: every cell their bounding box grown by
-    ``grow`` meets (two passes: count, then fill), each cell's items in index order."""
+    """CSR lists of the items each cell lists (two passes: count, then fill), each cell's
+    items in index order: a disc in every cell its bounding box grown by ``grow`` meets, a
+    segment in the 3 x 3 cells around every cell it passes through (cells are at least
+    ``grow`` wide, so that is every cell within ``grow`` of it, and a long diagonal edge
+    costs its length, not its bounding box)."""
     x0, y0, cell, nx, ny = grid[G_X0], grid[G_Y0], grid[G_CELL], int(grid[G_NX]), int(grid[G_NY])
     n_seg = segments.shape[0]
     n_items = n_seg + discs.shape[0]
     start = np.zeros(nx * ny + 1, dtype=np.int64)
     fill = np.zeros(nx * ny, dtype=np.int64)
+    mark = np.full(nx * ny, -1, dtype=np.int64)   # the last item put in each cell (no item twice in a cell)
     items = np.zeros(0, dtype=np.int64)
     for phase in range(2):
         if phase == 1:
@@ -111,27 +116,55 @@ def _fill_grid(segments, discs, grid, grow):
                 start[c + 1] += start[c]
             items = np.empty(start[nx * ny], dtype=np.int64)
             fill[:] = start[:nx * ny]
+            mark[:] = -1
         for it in range(n_items):
             if it < n_seg:
-                ax0, ax1 = min(segments[it, 0], segments[it, 2]), max(segments[it, 0], segments[it, 2])
-                ay0, ay1 = min(segments[it, 1], segments[it, 3]), max(segments[it, 1], segments[it, 3])
+                fx, fy = (segments[it, 0] - x0) / cell, (segments[it, 1] - y0) / cell
+                gx, gy = (segments[it, 2] - x0) / cell, (segments[it, 3] - y0) / cell
+                i, j = min(max(int(fx), 0), nx - 1), min(max(int(fy), 0), ny - 1)
+                ie, je = min(max(int(gx), 0), nx - 1), min(max(int(gy), 0), ny - 1)
+                dx, dy = gx - fx, gy - fy
+                si = 1 if dx > 0 else -1
+                sj = 1 if dy > 0 else -1
+                tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
+                tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
+                tmx = ((i + 1 - fx) if dx > 0 else (fx - i)) * tdx if dx != 0.0 else np.inf
+                tmy = ((j + 1 - fy) if dy > 0 else (fy - j)) * tdy if dy != 0.0 else np.inf
+                n_moves = abs(ie - i) + abs(je - j)
+                for move in range(n_moves + 1):
+                    for cj in range(max(j - 1, 0), min(j + 2, ny)):
+                        for ci in range(max(i - 1, 0), min(i + 2, nx)):
+                            _put(cj * nx + ci, it, phase, start, fill, items, mark)
+                    if move == n_moves:
+                        break
+                    if (tmx < tmy and i != ie) or j == je:
+                        i += si
+                        tmx += tdx
+                    else:
+                        j += sj
+                        tmy += tdy
             else:
                 d = it - n_seg
-                ax0, ax1 = discs[d, 0] - discs[d, 2], discs[d, 0] + discs[d, 2]
-                ay0, ay1 = discs[d, 1] - discs[d, 2], discs[d, 1] + discs[d, 2]
-            i0 = max(0, int((ax0 - grow - x0) / cell))
-            i1 = min(nx - 1, int((ax1 + grow - x0) / cell))
-            j0 = max(0, int((ay0 - grow - y0) / cell))
-            j1 = min(ny - 1, int((ay1 + grow - y0) / cell))
-            for j in range(j0, j1 + 1):
-                for i in range(i0, i1 + 1):
-                    c = j * nx + i
-                    if phase == 0:
-                        start[c + 1] += 1
-                    else:
-                        items[fill[c]] = it
-                        fill[c] += 1
+                i0 = max(0, int((discs[d, 0] - discs[d, 2] - grow - x0) / cell))
+                i1 = min(nx - 1, int((discs[d, 0] + discs[d, 2] + grow - x0) / cell))
+                j0 = max(0, int((discs[d, 1] - discs[d, 2] - grow - y0) / cell))
+                j1 = min(ny - 1, int((discs[d, 1] + discs[d, 2] + grow - y0) / cell))
+                for cj in range(j0, j1 + 1):
+                    for ci in range(i0, i1 + 1):
+                        _put(cj * nx + ci, it, phase, start, fill, items, mark)
     return start, items
+
+
+@njit(cache=True, _nrt=False)
+def _put(c, it, phase, start, fill, items, mark):
+    if mark[c] == it:
+        return
+    mark[c] = it
+    if phase == 0:
+        start[c + 1] += 1
+    else:
+        items[fill[c]] = it
+        fill[c] += 1
 
 
 @njit(cache=True, _nrt=False)

@@ -249,20 +249,34 @@ def _forest(layout: Layout, rng: np.random.Generator, name: str, header: str):
 
     cell = layout.cell
     w, h = layout.width * cell, layout.height * cell
+    top = min(TREE_RADIUS_M[1], w / 4, h / 4)   # a tree fits the region however small
+    low = min(TREE_RADIUS_M[0], top)
     target = layout.share * w * h
     trees: list[tuple[float, float, float]] = []
+    near: dict[tuple[int, int], list[int]] = {}   # a grid of 2 (largest radius) + gap: neighbours in 3 x 3 cells
+    pitch = 2 * top + TREE_GAP_M
     covered = 0.0
-    for _ in range(200 * max(1, int(target / (math.pi * TREE_RADIUS_M[0] ** 2)) + 1)):
+    for _ in range(200 * max(1, int(target / (math.pi * low ** 2)) + 1)):
         if covered >= target:
             break
-        r = round(float(rng.uniform(*TREE_RADIUS_M)), 3)
+        r = round(float(rng.uniform(low, top)), 3)
         x, y = round(float(rng.uniform(r, w - r)), 3), round(float(rng.uniform(r, h - r)), 3)
-        if all(math.hypot(x - a, y - b) >= r + c + TREE_GAP_M for a, b, c in trees):
+        kx, ky = int(x // pitch), int(y // pitch)
+        if all(math.hypot(x - trees[k][0], y - trees[k][1]) >= r + trees[k][2] + TREE_GAP_M
+               for dx in (-1, 0, 1) for dy in (-1, 0, 1) for k in near.get((kx + dx, ky + dy), ())):
+            near.setdefault((kx, ky), []).append(len(trees))
             trees.append((x, y, r))
             covered += math.pi * r * r
     # UAVs on the cells whose centre keeps a cell's half-width plus the UAV clear of every tree
     centres = [((i + 0.5) * cell, (j + 0.5) * cell) for j in range(layout.height) for i in range(layout.width)]
-    free = [(x, y) for x, y in centres if all(math.hypot(x - a, y - b) >= c + cell / 2 for a, b, c in trees)]
+    if trees:
+        from scipy.spatial import cKDTree
+        t = np.array(trees)
+        hits = cKDTree(t[:, :2]).query_ball_point(centres, top + cell / 2)
+        free = [p for p, hit in zip(centres, hits)
+                if all(math.hypot(p[0] - t[k, 0], p[1] - t[k, 1]) >= t[k, 2] + cell / 2 for k in hit)]
+    else:
+        free = centres
     if 2 * layout.uavs > len(free):
         raise ValueError(f"{layout.uavs} UAVs need {2 * layout.uavs} free cells; the forest leaves {len(free)}")
     pick = rng.permutation(len(free))[:2 * layout.uavs]

@@ -104,7 +104,7 @@ def read_map(path: str | Path) -> GridMap:
     dims = {}
     for k, key in ((1, "height"), (2, "width")):
         value = header(k, key)
-        if not value.isdigit() or int(value) < 1:
+        if not (value.isascii() and value.isdecimal()) or int(value) < 1:
             raise InputError(src, f"line {k + 1}", f"{key} must be a whole number >= 1, got {value[:40]!r}")
         dims[key] = int(value)
     h, w = dims["height"], dims["width"]
@@ -142,6 +142,7 @@ def read_scen(path: str | Path, grid: GridMap, count: int | None = None) -> list
         got = lines[0].strip()[:40] if lines else "an empty file"
         raise InputError(src, "line 1", f"expected 'version 1', got {got!r}")
     agents: list[Agent] = []
+    taken: dict[tuple[int, int], str] = {}   # a cell -> whose start or goal it is
     for k, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -159,14 +160,21 @@ def read_scen(path: str | Path, grid: GridMap, count: int | None = None) -> list
         if (mw, mh) != (grid.width, grid.height):
             raise InputError(src, f"line {k}", f"is for a {mw} x {mh} map, but {grid.source} is "
                                                f"{grid.width} x {grid.height}")
-        if not (math.isfinite(optimal) and optimal >= 0):
-            raise InputError(src, f"line {k}", f"the optimal length must be a number >= 0, got {f[8]!r}")
+        if not (math.isfinite(optimal) and optimal > 0):
+            raise InputError(src, f"line {k}", f"the optimal length must be a number > 0, got {f[8]!r}")
+        if (sx, sy) == (gx, gy):
+            raise InputError(src, f"line {k}", f"the start and the goal are the same cell ({sx}, {sy})")
         for what, x, y in (("start", sx, sy), ("goal", gx, gy)):
             if not (0 <= x < grid.width and 0 <= y < grid.height):
                 raise InputError(src, f"line {k}", f"the {what} ({x}, {y}) is outside the {grid.width} x "
                                                    f"{grid.height} map")
             if grid.blocked[y, x]:
                 raise InputError(src, f"line {k}", f"the {what} ({x}, {y}) is on a blocked cell")
+        for what, cell in (("start", (sx, sy)), ("goal", (gx, gy))):
+            if cell in taken:
+                raise InputError(src, f"line {k}", f"the {what} {cell} is already the {taken[cell]}: agents "
+                                                   f"need cells of their own")
+        taken[(sx, sy)], taken[(gx, gy)] = f"start of line {k}", f"goal of line {k}"
         agents.append(Agent((sx, sy), (gx, gy), optimal))
     if count is not None and len(agents) < count:
         raise InputError(src, "--agents", f"asks for {count} agents, the scenario has {len(agents)}")

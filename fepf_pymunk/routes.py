@@ -58,7 +58,7 @@ MITRE_LIMIT = 1.0               # grown corners are bevelled at delta from the c
 CIRCLE_QUAD_SEGMENTS = 4        # a grown circle is a polygon of 4 x this many sides, circumscribed
 VISIBILITY_RAMP = 1.0           # [m per m] a segment from a point closer than delta must gain clearance at
 #                                 1 / this per metre along it, up to delta (visible_at)
-SLACK_M = 0.5                   # [m] ... unless the point is at most this much closer than delta: then the whole
+SLACK_FRACTION = 0.1            # ... unless the point is at most this share of delta closer: then the whole
 #                                 segment is asked only the point's own clearance
 RAMP_STAGES = 4                 # ... checked in this many steps
 CHECK_EVERY_S = 0.5             # [s] how often a UAV checks that its target is still visible
@@ -254,13 +254,14 @@ def visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, item
     of the segment grows from cp by 1 / VISIBILITY_RAMP per metre along it (1 m a metre: a UAV
     turning 45 degrees off a wall gains that) up to delta, and likewise toward q from cq. Checked
     piece by piece: each piece of a ramp (RAMP_STAGES a ramp) is asked the least the ramp
-    asks on it. An end at most SLACK_M short of delta lowers delta to its own clearance (a
-    start or goal on the map cell beside a wall sees along the wall)."""
+    asks on it. An end at most SLACK_FRACTION of delta short of it lowers delta to its own
+    clearance (a start or goal on the map cell beside a wall sees along the wall)."""
     if min(cp, cq) >= delta:
         return segment_clear(px, py, qx, qy, delta * TIGHT, segments, discs, grid, start, items, stamp)
-    # an end short of delta by at most SLACK_M (a start or goal on a map cell beside a wall) asks
-    # the whole segment for its own clearance only
-    delta = min(delta, max(min(cp, cq), delta - SLACK_M))
+    # an end short of delta by at most SLACK_FRACTION of it (a start or goal on a map cell beside a wall) asks
+    # the whole segment for its own clearance only; an end closer still ramps up to delta
+    if min(cp, cq) >= delta * (1.0 - SLACK_FRACTION):
+        delta = min(cp, cq)
     length = math.hypot(qx - px, qy - py)
     if length == 0.0:
         return True
@@ -459,18 +460,25 @@ def route_plan(world: "WorldSpec", threshold: float) -> RoutePlan:
 
 # --------------------------------------------------------------------------- following
 # per-UAV state of a flight: ints and floats (RouteFollower)
-S_TARGET, S_LEVEL, S_REPLANS, S_TREE = range(4)   # S_TREE: 1 when its goal tree is in the flight's arrays
-F_BEST, F_SINCE, F_GOAL_CLEAR = range(3)           # best route length to go [m], when it was reached [s], goal's clearance
-EVENT_TREE = 1   # a UAV must replan but its goal tree is not built yet (Python builds it)
+S_TARGET, S_LEVEL, S_REPLANS, S_TREE, S_FORCE, S_QUIET = range(6)
+#   S_TREE: 1 when its goal tree is in the flight's arrays; S_FORCE: 1 to replan at the next step;
+#   S_QUIET: the step until which a UAV that found nothing in sight does not look again
+F_BEST, F_SINCE, F_GOAL_CLEAR, F_RADIUS = range(4)  # best route length to go [m], when reached [s], goal's clearance,
+#                                                     the UAV's radius [m]
+EVENT_TREE, EVENT_REPLAN = 1, 2   # a UAV must replan but its goal tree is not built yet (Python builds it); it replanned
+QUIET_CHECKS = 4                  # after finding nothing in sight, a UAV skips this many checks
 
 
 @njit(cache=True)
 def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, corners, corner_off, dist, succ,
                 check_every, stuck_s, progress_m, arrive_m, events, segments, discs, grid, start, items, stamp):
     """One control step of every flying UAV's route, in place: advance its target while the
-    next point is visible, check the target every ``check_every`` steps, replan when hidden
-    or stuck; write each UAV's target point (``carrots``) and its route length to go
-    (``togo``). Returns how many UAVs need Python (``events``: EVENT_TREE)."""
+    next point is visible (or when it is at its target corner and the next point is in
+    reach of a straight line keeping its own clearance), check the target every
+    ``check_every`` steps, replan when hidden, stuck or forced; write each UAV's target
+    point (``carrots``) and its route length to go (``togo``). ``events[i]`` gets
+    EVENT_TREE (Python must build its goal tree first) or EVENT_REPLAN (it replanned).
+    Returns how many UAVs have an event."""
     n_events = 0
     for i in range(pos.shape[0]):
         events[i] = 0
@@ -488,28 +496,32 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
         off = corner_off[level]
         cg = sf[i, F_GOAL_CLEAR]
         cp = point_clearance(px, py, segments, discs, grid, start, items, stamp)
-        replan = False
+        own = max(cp, sf[i, F_RADIUS] + ROUTE_MARGIN_M)   # the clearance a straight line from here may keep
+        replan = si[i, S_FORCE] == 1
         stuck = False
         if t != GOAL:
-            for _ in range(2):   # on to the next point of the route: at the target, or while the next is in sight
+            for _ in range(2):   # on to the next point of the route while it is in sight
                 nxt = succ[i, t]
                 if nxt == GOAL:
                     qx, qy, cq = gx, gy, cg
                 else:
                     qx, qy, cq = corners[off + nxt, 0], corners[off + nxt, 1], delta
-                pass
-                if visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+                there = math.hypot(corners[off + t, 0] - px, corners[off + t, 1] - py) <= arrive_m
+                if visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp) or \
+                        (there and visible_at(px, py, cp, qx, qy, min(cq, own), own, segments, discs, grid, start,
+                                              items, stamp)):
                     t = nxt
                     if t == GOAL:
                         break
                 else:
                     break
-        if (step + i) % check_every == 0:
+        if (step + i) % check_every == 0 and step >= si[i, S_QUIET]:
             if t == GOAL:
                 qx, qy, cq = gx, gy, cg
             else:
                 qx, qy, cq = corners[off + t, 0], corners[off + t, 1], delta
-            replan = not visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp)
+            if not visible_at(px, py, cp, qx, qy, cq, delta, segments, discs, grid, start, items, stamp):
+                replan = True
         left = _togo(px, py, gx, gy, t, off, corners, dist, i)
         if left < sf[i, F_BEST] - progress_m:
             sf[i, F_BEST] = left
@@ -521,19 +533,23 @@ def follow_step(pos, active, time, step, goals, carrots, togo, si, sf, deltas, c
                 events[i] = EVENT_TREE
                 n_events += 1
             else:
+                si[i, S_FORCE] = 0
                 nc = corner_off[level + 1] - off
                 # stuck (a neighbour in the way, a jam at a door): another way than the one it was on
                 t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc], delta, segments, discs,
                                grid, start, items, stamp, t if stuck and t != GOAL else -10)
                 si[i, S_REPLANS] += 1
-                if t == NO_ROUTE:   # pressed close to something: any corner a straight line reaches
-                    t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc],       # keeping
-                                   max(cp, MIN_FADE_M), segments, discs, grid, start, items, stamp)  # what it has
+                if t == NO_ROUTE:   # pressed close to something: any corner a straight line reaches keeping
+                    t = best_entry(px, py, cp, gx, gy, cg, corners[off:off + nc], dist[i, :nc],   # what it has
+                                   own, segments, discs, grid, start, items, stamp)
                 if t == NO_ROUTE:
-                    t = GOAL   # nothing in sight: head for the goal until something is
+                    t = GOAL   # nothing in sight: head for the goal, and do not look again for a while
+                    si[i, S_QUIET] = step + QUIET_CHECKS * check_every
                 left = _togo(px, py, gx, gy, t, off, corners, dist, i)
                 sf[i, F_BEST] = left
                 sf[i, F_SINCE] = time
+                events[i] = EVENT_REPLAN
+                n_events += 1
         si[i, S_TARGET] = t
         if t == GOAL:
             carrots[i, 0], carrots[i, 1] = gx, gy
@@ -560,11 +576,12 @@ class RouteFollower:
         n = len(world.uavs)
         self.plan = plan
         self.check_every = max(1, int(round(CHECK_EVERY_S / dt)))
-        self.si = np.zeros((n, 4), dtype=np.int64)
-        self.sf = np.zeros((n, 3))
+        self.si = np.zeros((n, 6), dtype=np.int64)
+        self.sf = np.zeros((n, 4))
         self.goals = np.array([u.goal for u in world.uavs], dtype=float).reshape(n, 2)
         c = plan.clearance
         self.sf[:, F_GOAL_CLEAR] = c.point(self.goals)
+        self.sf[:, F_RADIUS] = [u.radius for u in world.uavs]
         starts = [plan.start(i) for i in range(n)]
         levels = sorted({lv for lv, _ in starts})
         used = range(max(levels) + 1) if levels else range(1)
@@ -585,10 +602,12 @@ class RouteFollower:
         self.carrots = self.goals.copy()
         radii = np.array([u.radius for u in world.uavs], dtype=float)
         # the gap each UAV's route keeps its disc from obstacles: tau at the first level, less below
-        self.route_clearance = np.clip(self.deltas[self.si[:, S_LEVEL]] - radii, MIN_FADE_M, plan.threshold)
+        self.route_clearance = np.clip(self.deltas[self.si[:, S_LEVEL]] - radii, min(MIN_FADE_M, plan.threshold),
+                                       plan.threshold)
         self.route_clearance.flags.writeable = False
         self.togo = np.zeros(n)
         self.events = np.zeros(n, dtype=np.int64)
+        self.replanned: tuple | np.ndarray = ()   # the UAVs that replanned at the last step
         self.step_index = 0
 
     def _load_tree(self, i: int) -> None:
@@ -604,10 +623,12 @@ class RouteFollower:
         n_events = follow_step(obs.positions, obs.active, obs.time, self.step_index, self.goals, self.carrots,
                                self.togo, self.si, self.sf, self.deltas, self.corners, self.corner_off, self.dist,
                                self.succ, self.check_every, STUCK_S, PROGRESS_M, ARRIVE_M, self.events, *c.arrays)
+        self.replanned = ()
         if n_events:   # rare: a UAV that saw its goal from the start must now plan around something
-            for i in np.flatnonzero(self.events):
+            for i in np.flatnonzero(self.events == EVENT_TREE):
                 self._load_tree(int(i))
-                self.sf[i, F_SINCE] = -np.inf   # replans on the next step
+                self.si[i, S_FORCE] = 1   # replans at the next step
+            self.replanned = np.flatnonzero(self.events == EVENT_REPLAN)
         self.step_index += 1
         return obs._replace(goals=self.carrots.copy(), goal_distance=self.togo.copy(),
                             route_clearance=self.route_clearance)

@@ -269,7 +269,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         t_route = _time.perf_counter() - clock_start
     route_lengths = None if follower is None else np.array([np.hypot(*np.diff(r, axis=0).T).sum()
                                                             for r in follower.routes])
-    book, path, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
+    book, path, _, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
     target_log = np.zeros((rows, n, 2)) if follower is not None else None
     events = flags[0]
     exits: list[RegionExit] = []
@@ -297,7 +297,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         before, flying = slot_pos[s0], slot_act[s0]
         obs = fleet.observe(air.time, before, slot_vel[s0], flying)
         kept = step if k == 1 else (step // k if step % k == 0 else -1)  # the recorded row of this state
-        if sensors is not None:  # what the UAVs see; every metric below uses the true state
+        if sensors is not None:  # what the UAVs see (the route follows it too); the metrics use the true state
             obs = sensors.observe(obs)
             if seen_log is not None and kept >= 0:
                 seen_log[kept] = obs.positions
@@ -305,7 +305,9 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             t_r = clock()
             obs = follower.steer(obs)
             t_route += clock() - t_r
-            np.copyto(togo, follower.togo)
+            np.copyto(togo, follower.togo)   # progress: beating the best route length to go of the flight (a
+            # replan that lengthens the way does not reset it: a UAV pushed around in a livelock, replanning
+            # each time, is a deadlock; one that finds its way round in under DEADLOCK_S is not)
             if target_log is not None and kept >= 0:
                 target_log[kept] = obs.goals
         if watched:
@@ -385,8 +387,8 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
           route_lengths: np.ndarray | None = None):
     """after_step's packed arrays: goals (N, 2), path, closest, last progress, speeds,
     route length to go and longest stall (N each), then the B_* scalars; and the (2, N)
-    event and in-region flags. Returns the book, its path, to-go and stall views and the
-    flags."""
+    event and in-region flags. Returns the book, its path, closest, to-go and stall views
+    and the flags."""
     n = len(fleet.radii)
     book = np.zeros(BOOK_PER_UAV * n + 6)
     goals = fleet.goals
@@ -406,7 +408,7 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
     book[s + B_LIMIT] = limit
     flags = np.zeros((2, n), dtype=np.int64)
     flags[1] = 1  # every UAV starts inside the region
-    return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
+    return book, book[2 * n:3 * n], book[3 * n:4 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
 
 
 def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):

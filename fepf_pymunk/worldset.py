@@ -86,24 +86,33 @@ def world_bounds(path: str) -> dict:
             "unreachable": int((~reachable).sum()), "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
-def _read(path: Path, ints: tuple[str, ...], bools: tuple[str, ...]) -> list[dict]:
+def _read(path: Path, ints: tuple[str, ...], bools: tuple[str, ...], columns: tuple[str, ...]) -> list[dict]:
     if not path.exists():
         return []
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        for k, v in list(r.items()):
-            if k in ("world", "layout", "controller", "route"):
-                continue
-            if v in ("", "None"):
-                r[k] = None
-            elif k in bools:
-                r[k] = v == "True"
-            elif k in ints:
-                r[k] = int(float(v))
-            else:
-                r[k] = float(v)
-    return rows
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if rows and set(columns) - set(rows[0]):
+            raise ValueError("columns missing")
+        return [_parsed(r, ints, bools) for r in rows]
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, csv.Error) as exc:
+        raise InputError(str(path), "--out", f"is not a compare --worlds table ({exc}): use a new --out") from None
+
+
+def _parsed(r: dict, ints: tuple[str, ...], bools: tuple[str, ...]) -> dict:
+    """A CSV row with its cells as their types ("" or "None": undefined)."""
+    for k, v in list(r.items()):
+        if k in ("world", "layout", "controller", "route"):
+            continue
+        if v in ("", "None"):
+            r[k] = None
+        elif k in bools:
+            r[k] = v == "True"
+        elif k in ints:
+            r[k] = int(float(v))
+        else:
+            r[k] = float(v)
+    return r
 
 
 INT_COLUMNS = ("uavs", "arrived", "contacts", "uav_contacts", "obstacle_contacts", "threshold_violations", "deadlocks",
@@ -111,11 +120,11 @@ INT_COLUMNS = ("uavs", "arrived", "contacts", "uav_contacts", "obstacle_contacts
 
 
 def read_flights(out: Path) -> list[dict]:
-    return _read(Path(out) / FLIGHTS_CSV, INT_COLUMNS, ("all_arrived",))
+    return _read(Path(out) / FLIGHTS_CSV, INT_COLUMNS, ("all_arrived",), FLIGHT_COLUMNS)
 
 
 def read_bounds(out: Path) -> list[dict]:
-    return _read(Path(out) / BOUNDS_CSV, INT_COLUMNS, ())
+    return _read(Path(out) / BOUNDS_CSV, INT_COLUMNS, (), BOUND_COLUMNS)
 
 
 def run_worlds(files: list[Path], controllers: list[str], routes: list[str], out: Path, mapper,

@@ -254,3 +254,32 @@ def test_routed_kernel_is_the_numpy_composition_bit_for_bit():
             assert np.array_equal(a[obs.active], b[obs.active])
             checked += 1
     assert checked > 20
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(2, 118), st.floats(2, 78), st.floats(2, 118), st.floats(2, 78))
+def test_a_visible_segment_keeps_the_clearance_it_asks_for(x0, y0, x1, y1):
+    """visible_at's promise: where it says yes, every point of the segment keeps at least
+    the clearance asked there (growing from each end's own by 1 m a metre, up to delta;
+    each ramp piece asked the least it asks), measured exactly by shapely."""
+    from fepf_pymunk import routes
+    world = walled()
+    plan = route_plan(world, 2.0)
+    c = plan.clearance
+    solid = _CLEAR.setdefault("s", shapes(world))
+    if solid.contains(Point(x0, y0)) or solid.contains(Point(x1, y1)) or (x0, y0) == (x1, y1):
+        return
+    delta = plan.delta(0)
+    cp, cq = (float(v) for v in c.point(np.array([[x0, y0], [x1, y1]])))
+    if not visible_at(x0, y0, cp, x1, y1, cq, delta, *c.arrays):
+        return
+    d = min(cp, cq) if min(cp, cq) >= delta * (1 - routes.SLACK_FRACTION) else delta
+    length = math.dist((x0, y0), (x1, y1))
+    ramp_p, ramp_q = routes.VISIBILITY_RAMP * max(d - cp, 0), routes.VISIBILITY_RAMP * max(d - cq, 0)
+    step = min(ramp_p, ramp_q, length) / routes.RAMP_STAGES if min(ramp_p, ramp_q) > 0 else length / 4
+    for s in np.linspace(0, length, 200):
+        p = Point(x0 + (x1 - x0) * s / length, y0 + (y1 - y0) * s / length)
+        # the least asked within one ramp piece of s: what the piece test guarantees
+        lo, hi = max(0.0, s - max(step, 1e-9)), min(length, s + max(step, 1e-9))
+        ask = min(routes._asked(t, length, cp, cq, d, ramp_p, ramp_q) for t in (lo, hi, s))
+        assert solid.distance(p) >= ask * TIGHT - 2e-3

@@ -154,9 +154,10 @@ def pack_tables(params: np.ndarray, discs: np.ndarray, hulls: np.ndarray, ell: n
 class KernelData:
     """Everything about a world and a genome the kernel needs, packed once at build, and
     the kernel's scratch. The scratch is rewritten before it is read on every call, so
-    calls stay independent. Threads may share it: the kernel is compiled without
-    ``nogil``, so calls are serialised by the GIL (a ``nogil`` or ``parallel`` kernel would
-    need scratch of its own per call)."""
+    calls stay independent (a routed call's goal distances and route clearances are
+    written into its first 2 N floats by ``Fepf.__call__`` just before). Not for threads
+    sharing one controller: that write and the call are two steps (the package flies in
+    processes, one controller a flight)."""
 
     obstacles: ObstacleSet
     tables: np.ndarray  # pack_tables: fuzzy systems and constants, discs, hulls, ellipses, index, scratch
@@ -500,8 +501,9 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     hulls = tables[int(start[2]):int(start[3])].reshape((2, n_hulls, n_edges, 2))
     ell = tables[int(start[3]):int(start[4])].reshape((n_pairs, ELLIPSE_COLS))
     index = tables[int(start[4]):int(start[5])]
-    # scratch. floats: headings, goal directions, fields, speeds (4, n, 2); the blocking users'
-    # clearances and points (pairs, n, 3); neighbour clearances (n); the push sum (2). ints:
+    # scratch. floats: a routed call's goal distances and route clearances (2, n), written by the
+    # caller (KernelData.togo); headings, goal directions, fields, speeds (4, n, 2); the blocking
+    # users' clearances and points (pairs, n, 3); neighbour clearances (n); the push sum (2). ints:
     # cell of each UAV, UAVs by cell, neighbours (3, n); the cells' starts (at most 4 n + 17);
     # blocking users (pairs, n)
     n1 = max(n, 1)
