@@ -191,24 +191,29 @@ def random_agents(grid: GridMap, count: int, rng: np.random.Generator, source: s
     if 2 * count > n_free:
         raise InputError(source, flag, f"{count} agents need {2 * count} free cells (a start and a goal each); "
                                        f"the map has {n_free}")
+    import bisect
     labels, _ = label(free)
     cells = np.argwhere(free)   # (y, x) in row-major order
     order = rng.permutation(len(cells))
-    used = np.zeros(len(cells), dtype=bool)
+    cell_label = labels[cells[:, 0], cells[:, 1]]
+    unused: dict[int, list[int]] = {}   # a free area -> its unused cells, ascending
+    for k, lab in enumerate(cell_label.tolist()):
+        unused.setdefault(lab, []).append(k)
     agents: list[Agent] = []
-    for k in order:
+    for k in order.tolist():
         if len(agents) == count:
             break
-        if used[k]:
+        pool = unused[int(cell_label[k])]
+        at = bisect.bisect_left(pool, k)
+        if at == len(pool) or pool[at] != k:
+            continue   # already a start or a goal
+        if len(pool) < 2:
             continue
-        y, x = cells[k]
-        same = np.flatnonzero((labels[cells[:, 0], cells[:, 1]] == labels[y, x]) & ~used)
-        same = same[same != k]
-        if not len(same):
-            continue
-        g = same[int(rng.integers(len(same)))]
-        used[k] = used[g] = True
-        agents.append(Agent((int(x), int(y)), (int(cells[g, 1]), int(cells[g, 0]))))
+        j = int(rng.integers(len(pool) - 1))   # the j-th unused cell of its area but itself
+        g = pool[j if j < at else j + 1]
+        pool.pop(at)
+        pool.pop(bisect.bisect_left(pool, g))
+        agents.append(Agent((int(cells[k, 1]), int(cells[k, 0])), (int(cells[g, 1]), int(cells[g, 0]))))
     if len(agents) < count:
         raise InputError(source, flag, f"the map's connected free areas hold only {len(agents)} start-goal "
                                        f"pairs, not {count}")
