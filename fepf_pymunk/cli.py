@@ -26,16 +26,24 @@ def comma_list(spec: str) -> list[str]:
     return [item.strip() for item in spec.split(",") if item.strip()]
 
 
-def _controller_names(spec: str, source: str, flag: str) -> list[str]:
-    """Comma-separated controller names, every one checked before anything flies."""
+def _controller_names(spec: str, source: str, flag: str, shield: str | None = None) -> list[str]:
+    """Comma-separated controller names, every one checked before anything flies (a name
+    may end in ``+shield``: with the safety filter). ``shield``: "on" flies every one with
+    the filter, "both" each without and then with it (side by side in a report)."""
     from fepf_pymunk.controllers import CONTROLLERS
+    from fepf_pymunk.shield import SUFFIX
     names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
-    unknown = [c for c in names if c not in CONTROLLERS]
+    unknown = [c for c in names if c.removesuffix(SUFFIX) not in CONTROLLERS]
     if unknown:
-        raise InputError(source, flag, f"unknown controller {unknown[0]!r} (choose from {', '.join(CONTROLLERS)})")
-    return names
+        raise InputError(source, flag, f"unknown controller {unknown[0]!r} (choose from {', '.join(CONTROLLERS)}; "
+                                       f"any of them{SUFFIX} with the safety filter)")
+    if shield == "on":
+        names = [c if c.endswith(SUFFIX) else c + SUFFIX for c in names]
+    elif shield == "both":
+        names = [v for c in names for v in (c.removesuffix(SUFFIX), c.removesuffix(SUFFIX) + SUFFIX)]
+    return list(dict.fromkeys(names))
 
 
 def _workers(value: int | None, source: str) -> int | None:
@@ -190,8 +198,9 @@ def _cmd_run(args) -> int:
     if args.record_every < 1:
         raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
     flag = "--compare" if args.compare is not None else "--controller"
-    names = _controller_names(args.compare if args.compare is not None else args.controller, args.world, flag)
-    if args.params is not None and "fepf" not in names:
+    names = _controller_names(args.compare if args.compare is not None else args.controller, args.world, flag,
+                              "on" if args.shield else None)
+    if args.params is not None and not {"fepf", "fepf+shield"} & set(names):
         raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
                                                   f"--controller fepf only, not {', '.join(names)}")
     if args.follow is not None and not (args.video or args.snapshot or args.plot):
@@ -213,7 +222,7 @@ def _cmd_run(args) -> int:
     summaries: list[dict] = []
     explaining = None
     for name in names:
-        controller = build_controller(name, world, args.params if name == "fepf" else None)
+        controller = build_controller(name, world, args.params if name in ("fepf", "fepf+shield") else None)
         watch = None
         if args.explain and not flights:
             from fepf_pymunk.explain import explain_request
@@ -497,7 +506,7 @@ def _cmd_compare(args) -> int:
         raise InputError(args.out, "--uavs", f"needs UAV counts of at least 1, got {args.uavs!r}")
     if cases < 1:
         raise InputError(args.out, "--cases", f"must be at least 1, got {cases}")
-    controllers = _controller_names(",".join(controllers), args.out, "--controllers")
+    controllers = _controller_names(",".join(controllers), args.out, "--controllers", "both" if args.shield else None)
     out = Path(args.out)
     if args.worlds is not None:
         return _compare_worlds(args, controllers, out)
@@ -602,6 +611,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("world", help="world file (TOML)")
     run.add_argument("--controller", default="direct", help="controller name (default: direct)")
     run.add_argument("--params", help="controller parameter file (TOML)")
+    run.add_argument("--shield", action="store_true",
+                     help="fly with the safety filter between the controller and the actuators (docs/safety.md); "
+                          "the same as naming the controller NAME+shield")
     run.add_argument("--json", metavar="OUT.json", help="write the run summary as JSON")
     run.add_argument("--seed", type=int, default=0,
                      help="seed of the run's random draws: wind, gusts, sensing noise (default: 0)")
@@ -691,6 +703,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--worlds", metavar="DIR", help="fly every world file of a folder instead of random cases "
                                                      "(report per layout against each world's lower bounds)")
     cmp_.add_argument("--routes", metavar="auto,none", help="with --worlds: fly routed, not routed, or both (default)")
+    cmp_.add_argument("--shield", action="store_true",
+                      help="fly every controller also with the safety filter (NAME+shield beside NAME; "
+                           "docs/safety.md), the random cases, --paper, --disturbance and --worlds alike")
     cmp_.add_argument("--out", required=True, metavar="DIR")
     cmp_.add_argument("--quiet", action="store_true")
     cmp_.set_defaults(func=_cmd_compare)

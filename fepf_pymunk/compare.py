@@ -75,14 +75,15 @@ def write_cases(out: Path, uavs: list[int], cases: int, seed: int) -> None:
 def fly_case(task: tuple) -> dict:
     """One controller on one case file -> one CSV row (runs in a worker)."""
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.metrics import shield_columns, summarize
     from fepf_pymunk.simulation import fly
     controller, uavs, case, seed, path = task
     world = load_world(path)
     t0 = time.perf_counter()
     s = summarize(fly(world, make_controller(controller, world), seed=seed))
     return {"controller": controller, "uavs": uavs, "case": case, "seed": case_seed(seed, uavs, case),
-            **{name: s[name] for name in CSV_METRICS}, "wall_seconds": round(time.perf_counter() - t0, 3)}
+            **{name: s[name] for name in CSV_METRICS + shield_columns([controller])},
+            "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -90,11 +91,16 @@ def read_rows(path: Path) -> list[dict]:
         return []
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    from fepf_pymunk.metrics import parse_cell
+    from fepf_pymunk.metrics import SHIELD_METRICS, parse_cell
     for r in rows:
         r["uavs"], r["case"], r["seed"] = int(r["uavs"]), int(r["case"]), int(r["seed"])
         for name in CSV_METRICS:
             r[name] = parse_cell(name, r[name]) if name in r else None  # None: a CSV from before the column
+        for name in SHIELD_METRICS:
+            if r.get(name) not in (None, ""):
+                r[name] = parse_cell(name, r[name])
+            else:
+                r.pop(name, None)
         r["wall_seconds"] = float(r["wall_seconds"]) if r.get("wall_seconds") not in (None, "", "None") else None
     return rows
 
@@ -103,7 +109,14 @@ def write_rows(path: Path, rows: list[dict]) -> None:
     """The CSV in case order, controllers in their first-seen order within a case."""
     order: dict[str, int] = {}
     atomic.write_csv(path, sorted(rows, key=lambda r: (r["uavs"], r["case"],
-                                                       order.setdefault(r["controller"], len(order)))), COLUMNS)
+                                                       order.setdefault(r["controller"], len(order)))),
+                     columns_for(r["controller"] for r in rows))
+
+
+def columns_for(controllers) -> tuple[str, ...]:
+    """The CSV's columns: the filter's only when some controller flew with it."""
+    from fepf_pymunk.metrics import shield_columns
+    return COLUMNS[:-1] + shield_columns(controllers) + COLUMNS[-1:]
 
 
 def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,
@@ -111,15 +124,20 @@ def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, 
     out = Path(out)
     write_cases(out, uavs, cases, seed)
     path = out / CSV_NAME
-    rows = [r for r in read_rows(path) if r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases]
+
+    def chosen(r: dict) -> bool:
+        return r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases
+    earlier = read_rows(path)
+    rows = [r for r in earlier if chosen(r)]
+    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
     done = {(r["controller"], r["uavs"], r["case"]) for r in rows}
     tasks = [(c, n, k, seed, str(case_path(out, n, k))) for n in uavs for k in range(cases) for c in controllers
              if (c, n, k) not in done]
     bar = Progress(len(tasks), "compare", enabled=progress)
     for start in range(0, len(tasks), batch):
         rows += mapper(fly_case, tasks[start:start + batch])
-        write_rows(path, rows)
+        write_rows(path, kept + rows)
         bar.update(min(start + batch, len(tasks)))
     bar.close()
-    write_rows(path, rows)
-    return read_rows(path)
+    write_rows(path, kept + rows)
+    return [r for r in read_rows(path) if chosen(r)]

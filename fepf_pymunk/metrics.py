@@ -100,8 +100,28 @@ METRICS: tuple[Metric, ...] = (
            lambda f: 0 if f.route_replans is None else int(f.route_replans.sum())),
     Metric("narrow_routes", "", int, "sum", "UAVs whose route keeps less than tau from obstacles (routed worlds)",
            lambda f: 0 if f.route_levels is None else int((f.route_levels > 0).sum())),
+    Metric("shield_interventions", "", int, "sum", "(UAV, control step) pairs whose command the safety filter changed",
+           lambda f: 0 if f.shield is None else f.shield.interventions),
+    Metric("shield_steps", "", int, "sum", "control steps where the safety filter changed some UAV's command",
+           lambda f: 0 if f.shield is None else f.shield.steps_changed),
+    Metric("shield_uavs", "", int, "sum", "UAVs whose command the safety filter changed at least once",
+           lambda f: 0 if f.shield is None else f.shield.uavs_changed),
+    Metric("shield_max_change_mps2", "m/s^2", float, "mean", "the safety filter's largest change to a command",
+           lambda f: 0.0 if f.shield is None else f.shield.max_change, "shield largest change"),
+    Metric("shield_mean_change_mps2", "m/s^2", float, "mean", "the safety filter's mean change over its interventions",
+           lambda f: 0.0 if f.shield is None else f.shield.mean_change, "shield mean change"),
+    Metric("shield_infeasible", "", int, "sum", "(UAV, step) pairs with no safe command: full braking instead",
+           lambda f: 0 if f.shield is None else f.shield.infeasible),
 )
 METRIC = {m.name: m for m in METRICS}
+# the safety filter's columns: in a CSV only when one of its controllers flew with it (shield.py)
+SHIELD_METRICS = ("shield_interventions", "shield_steps", "shield_uavs", "shield_max_change_mps2",
+                  "shield_mean_change_mps2", "shield_infeasible")
+
+
+def shield_columns(controllers) -> tuple[str, ...]:
+    """SHIELD_METRICS if any of ``controllers`` (names) flies with the filter, else none."""
+    return SHIELD_METRICS if any(str(c).endswith("+shield") for c in controllers) else ()
 
 
 def measured(flight: Flight) -> dict[str, Any]:
@@ -159,6 +179,8 @@ def summarize(flight: Flight) -> dict:
         "longest_stall_s": _num(flight.longest_stall[i]) if len(flight.longest_stall) else None,
         **({} if flight.route_levels is None or flight.route_replans is None else
            {"route_level": int(flight.route_levels[i]), "route_replans": int(flight.route_replans[i])}),
+        **({} if flight.shield is None or len(flight.shield.uavs) != len(names) else
+           {"shield_interventions": int(flight.shield.uavs[i])}),
     } for i, name in enumerate(names)]
     summary = {
         "world": world.name,
@@ -206,6 +228,12 @@ def table(summary: dict) -> str:
                     f"(no progress for {DEADLOCK_S:g} s)")
     elif summary.get("deadlocks"):
         rows.append(f"{'':<12} {summary['deadlocks']} deadlock(s) (no progress for {DEADLOCK_S:g} s)")
+    if summary["controller"].endswith("+shield"):
+        rows.append(f"{'':<12} safety filter: changed {summary['shield_interventions']} command(s) of "
+                    f"{summary['shield_uavs']} UAV(s) in {summary['shield_steps']} step(s), largest change "
+                    f"{fmt(summary['shield_max_change_mps2'], '.2f')} m/s^2, mean "
+                    f"{fmt(summary['shield_mean_change_mps2'], '.2f')} m/s^2; {summary['shield_infeasible']} "
+                    f"infeasible (full braking)")
     missing = len(summary["uavs"]) - summary["arrived"]
     if missing:
         rows.append(f"{'':<12} the path total includes the {missing} UAV{'s' * (missing > 1)} that did not arrive; "

@@ -36,7 +36,10 @@ TUNED_DIR = Path(__file__).resolve().parents[1] / "tuning" / "results"   # the G
 SHIPPED = {"fepf1": TUNED_DIR / "fepf1.toml", "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS,
            # the models of the paper design (genome.DESIGNS["paper"]), trained on seven worlds, 2026-12-14
            "fepf1-paper": TUNED_DIR / "paper-design" / "fepf1.toml",
-           "fepf2-paper": TUNED_DIR / "paper-design" / "fepf2.toml"}
+           "fepf2-paper": TUNED_DIR / "paper-design" / "fepf2.toml",
+           # retrained with cluttered worlds (docs/clutter.md), 2026-12-16: the defaults stay fepf1 / fepf2
+           "fepf1-clutter": TUNED_DIR / "clutter" / "fepf1.toml",
+           "fepf2-clutter": TUNED_DIR / "clutter" / "fepf2.toml"}
 DEFAULT_PARAMS = SHIPPED["fepf1"]   # plain `fepf` flies FEPF1
 
 

@@ -30,7 +30,7 @@ REFERENCE = "epf"
 def fly_level(task: tuple) -> dict:
     """One controller on one case at one level -> one CSV row (runs in a worker)."""
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.metrics import shield_columns, summarize
     from fepf_pymunk.simulation import fly
     from fepf_pymunk.world import load_world
     level, controller, uavs, case, seed, path = task
@@ -39,12 +39,17 @@ def fly_level(task: tuple) -> dict:
     t0 = time.perf_counter()
     s = summarize(fly(world, make_controller(controller, world), seed=s_case, disturbance=LEVELS[level]))
     return {"level": level, "controller": controller, "uavs": uavs, "case": case, "seed": s_case,
-            **{name: s[name] for name in CSV_METRICS}, "wall_seconds": round(time.perf_counter() - t0, 3)}
+            **{name: s[name] for name in CSV_METRICS + shield_columns([controller])},
+            "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
 def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: list[str]) -> None:
-    atomic.write_csv(path, sorted(rows, key=lambda r: (levels.index(r["level"]), r["uavs"], r["case"],
-                                                       controllers.index(r["controller"]))), COLUMNS)
+    from fepf_pymunk.metrics import shield_columns
+    columns = COLUMNS[:-1] + shield_columns({r["controller"] for r in rows} | set(controllers)) + COLUMNS[-1:]
+    lv = {v: k for k, v in enumerate(levels)}
+    co = {c: k for k, c in enumerate(controllers)}
+    atomic.write_csv(path, sorted(rows, key=lambda r: (lv.get(r["level"], len(lv)), r["level"], r["uavs"], r["case"],
+                                                       co.get(r["controller"], len(co)), r["controller"])), columns)
 
 
 def run_sweep(levels: list[str], controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path,
@@ -52,19 +57,22 @@ def run_sweep(levels: list[str], controllers: list[str], uavs: list[int], cases:
     out = Path(out)
     write_cases(out, uavs, cases, seed)
     path = out / CSV_NAME
-    rows = [r for r in read_rows(path) if r["level"] in levels and r["controller"] in controllers
-            and r["uavs"] in uavs and r["case"] < cases]
+    def chosen(r: dict) -> bool:
+        return r["level"] in levels and r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases
+    earlier = read_rows(path)
+    rows = [r for r in earlier if chosen(r)]
+    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
     done = {(r["level"], r["controller"], r["uavs"], r["case"]) for r in rows}
     tasks = [(lv, c, n, k, seed, str(case_path(out, n, k))) for lv in levels for n in uavs for k in range(cases)
              for c in controllers if (lv, c, n, k) not in done]
     bar = Progress(len(tasks), "robustness", enabled=progress)
     for start in range(0, len(tasks), batch):
         rows += mapper(fly_level, tasks[start:start + batch])
-        write_rows(path, rows, levels, controllers)
+        write_rows(path, kept + rows, levels, controllers)
         bar.update(min(start + batch, len(tasks)))
     bar.close()
-    write_rows(path, rows, levels, controllers)
-    return read_rows(path)
+    write_rows(path, kept + rows, levels, controllers)
+    return [r for r in read_rows(path) if chosen(r)]
 
 
 # ---------------------------------------------------------------- the report

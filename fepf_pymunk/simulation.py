@@ -12,6 +12,7 @@ import math
 import sys
 import time as _time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -25,6 +26,9 @@ from fepf_pymunk.separation import SeparationMeter, meter_step
 from fepf_pymunk.step import Decisions, Engine, Explaining, Fleet, VelocityController
 from fepf_pymunk.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world import WorldSpec
+
+if TYPE_CHECKING:
+    from fepf_pymunk.shield import ShieldStats
 
 
 PROGRESS_AFTER_S = 2.0   # [s] of wall time before a flight shows a progress bar
@@ -95,6 +99,8 @@ class Flight:
     route_levels: np.ndarray | None = None   # (N,) the clearance level each UAV's route keeps (routes.ROUTE_LEVELS)
     route_replans: np.ndarray | None = None  # (N,) how often each UAV planned its route again
     targets: np.ndarray | None = None  # (R, N, 2) [m] where each UAV headed (its route's next point) at each state
+    shield: ShieldStats | None = None  # what the safety filter did (shield.py), when the controller had it
+    shielded: np.ndarray | None = None   # (R, N) bool: the filter changed that UAV's command at that state
 
     def decided(self, k: int) -> Decisions | None:
         """The controller's decisions at recorded state ``k``, if the loop watched it."""
@@ -287,6 +293,18 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     drag = weather.wind.drag
     if wind_model is not None:  # the autopilot cancels the still-air part of the drag (disturbance.py)
         fleet = fleet._replace(drag=drag)
+    velocity_level = False
+    shield = None   # the safety filter between the controller and the actuators (shield.py: `name+shield`)
+    shield_params = getattr(controller, "shield", None)
+    if shield_params is not None:
+        from fepf_pymunk.shield import Shield, disturbance_bound
+        velocity_level = isinstance(controller, VelocityController)   # ORCA: its engine filters its velocities
+        shield = Shield(world, shield_params, disturbance_bound(weather, UAV_MASS_KG),
+                        lag=1.0 if velocity_level else None)
+        if velocity_level:
+            air.shield = shield   # type: ignore[attr-defined]  # a velocity-level engine (OrcaSpace) filters
+    shield_log = np.zeros((rows, n), dtype=bool) if shield is not None else None
+    t_shield = 0.0
     air_log = np.zeros((rows, n, 2)) if wind_model is not None else None   # lazy zeros, like the states
     seen_log = np.zeros((rows, n, 2)) if sensors is not None else None
     watched = watch is not None and isinstance(controller, Explaining)
@@ -315,6 +333,10 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
         t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = clock()
+        if shield is not None and not velocity_level:
+            forces = shield(obs, forces)
+            t_shield += clock() - t1
+            t1 = clock()
         if wind_model is None:
             air.step(forces, dt, free)
         else:
@@ -323,6 +345,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
             if air_log is not None and kept >= 0:
                 air_log[kept] = wind
         t2 = clock()
+        if shield_log is not None and kept >= 0:
+            shield_log[kept] = shield.changed   # type: ignore[union-attr]
         t_observe += t0 - t_obs
         t_controller += t1 - t0
         t_physics += t2 - t1
@@ -368,7 +392,8 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
                   contacts=list(air.contacts), exits=exits, steps=step,
                   wall_seconds=_time.perf_counter() - wall, seed=seed,
-                  clock={"observe": t_observe, "controller": t_controller, "physics": t_physics, "route": t_route},
+                  clock={"observe": t_observe, "controller": t_controller, "physics": t_physics, "route": t_route,
+                         **({"shield": t_shield} if shield is not None else {})},
                   threshold=float(threshold), threshold_reading=threshold_reading,
                   threshold_violations=meter.entries.astype(int), gave_up=gave_up,
                   record_every=k, recorded_steps=recorded[:n_recorded],
@@ -380,7 +405,9 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                   routes=tuple(follower.routes) if follower is not None else (),
                   route_levels=follower.levels if follower is not None else None,
                   route_replans=follower.replans if follower is not None else None,
-                  targets=None if target_log is None else target_log[:n_recorded])
+                  targets=None if target_log is None else target_log[:n_recorded],
+                  shield=None if shield is None else shield.stats,
+                  shielded=None if shield_log is None else shield_log[:n_recorded])
 
 
 def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: float | None, limit: float,

@@ -57,7 +57,7 @@ def world_files(folder: str | Path) -> list[Path]:
 def fly_world(task: tuple) -> dict:
     """One controller on one world, routed or not -> one row (runs in a worker)."""
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.metrics import summarize
+    from fepf_pymunk.metrics import shield_columns, summarize
     from fepf_pymunk.simulation import fly
     from fepf_pymunk.world import load_world
     controller, route, path = task
@@ -65,7 +65,7 @@ def fly_world(task: tuple) -> dict:
     t0 = time.perf_counter()
     s = summarize(fly(world, make_controller(controller, world), seed=0))
     return {"world": Path(path).stem, "layout": layout_of(path), "controller": controller, "route": route,
-            "uavs": len(world.uavs), **{m: s[m] for m in FLIGHT_METRICS},
+            "uavs": len(world.uavs), **{m: s[m] for m in FLIGHT_METRICS + shield_columns([controller])},
             "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
@@ -116,7 +116,14 @@ def _parsed(r: dict, ints: tuple[str, ...], bools: tuple[str, ...]) -> dict:
 
 
 INT_COLUMNS = ("uavs", "arrived", "contacts", "uav_contacts", "obstacle_contacts", "threshold_violations", "deadlocks",
-               "narrow_routes", "route_replans", "out_of_region", "unreachable")
+               "narrow_routes", "route_replans", "out_of_region", "unreachable", "shield_interventions", "shield_steps",
+               "shield_uavs", "shield_infeasible")
+
+
+def flight_columns(flights: list[dict]) -> tuple[str, ...]:
+    """flights.csv's columns: the safety filter's only when some controller flew with it."""
+    from fepf_pymunk.metrics import shield_columns
+    return FLIGHT_COLUMNS[:-1] + shield_columns(r["controller"] for r in flights) + FLIGHT_COLUMNS[-1:]
 
 
 def read_flights(out: Path) -> list[dict]:
@@ -135,26 +142,32 @@ def run_worlds(files: list[Path], controllers: list[str], routes: list[str], out
     names = {p.stem for p in files}
     if len(names) != len(files):
         raise InputError(str(files[0].parent), "--worlds", "two world files share a name")
-    bounds = [r for r in read_bounds(out) if r["world"] in names]
+    every_bound = read_bounds(out)
+    bounds = [r for r in every_bound if r["world"] in names]
+    kept_bounds = [r for r in every_bound if r["world"] not in names]
     todo = [str(p) for p in files if p.stem not in {r["world"] for r in bounds}]
-    flights = [r for r in read_flights(out) if r["world"] in names and r["controller"] in controllers
-               and r["route"] in routes]
+    def chosen(r: dict) -> bool:
+        return r["world"] in names and r["controller"] in controllers and r["route"] in routes
+    earlier = read_flights(out)
+    flights = [r for r in earlier if chosen(r)]
+    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
     done = {(r["world"], r["controller"], r["route"]) for r in flights}
     tasks = [(c, route, str(p)) for p in files for route in routes for c in controllers
              if (p.stem, c, route) not in done]
     bar = Progress(len(todo) + len(tasks), "worlds", enabled=progress)
     for start in range(0, len(todo), batch):
         bounds += mapper(world_bounds, todo[start:start + batch])
-        atomic.write_csv(out / BOUNDS_CSV, sorted(bounds, key=lambda r: r["world"]), BOUND_COLUMNS)
+        atomic.write_csv(out / BOUNDS_CSV, sorted(kept_bounds + bounds, key=lambda r: r["world"]), BOUND_COLUMNS)
         bar.update(min(start + batch, len(todo)))
     for start in range(0, len(tasks), batch):
         flights += mapper(fly_world, tasks[start:start + batch])
-        atomic.write_csv(out / FLIGHTS_CSV, _ordered(flights, controllers, routes), FLIGHT_COLUMNS)
+        atomic.write_csv(out / FLIGHTS_CSV, _ordered(kept + flights, controllers, routes),
+                         flight_columns(kept + flights))
         bar.update(len(todo) + min(start + batch, len(tasks)))
     bar.close()
-    atomic.write_csv(out / BOUNDS_CSV, sorted(bounds, key=lambda r: r["world"]), BOUND_COLUMNS)
-    atomic.write_csv(out / FLIGHTS_CSV, _ordered(flights, controllers, routes), FLIGHT_COLUMNS)
-    return read_flights(out), read_bounds(out)
+    atomic.write_csv(out / BOUNDS_CSV, sorted(kept_bounds + bounds, key=lambda r: r["world"]), BOUND_COLUMNS)
+    atomic.write_csv(out / FLIGHTS_CSV, _ordered(kept + flights, controllers, routes), flight_columns(kept + flights))
+    return [r for r in read_flights(out) if chosen(r)], [r for r in read_bounds(out) if r["world"] in names]
 
 
 def _ordered(rows: list[dict], controllers: list[str], routes: list[str]) -> list[dict]:

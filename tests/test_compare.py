@@ -108,3 +108,14 @@ def test_contacts_command_classifies_every_contact(tmp_path):
         assert (r["top_rule"] != "") == (r["controller"] == "fepf1-paper")
     proc = run_cli("contacts", tmp_path / "nowhere", "--out", tmp_path / "x.csv")
     assert proc.returncode == 2 and "cases.csv" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_second_selection_keeps_the_first_ones_flights(tmp_path):
+    """Flying other controllers into the same folder adds to its CSV: nothing of the first
+    run is lost, and each run's answer is its own selection."""
+    out = tmp_path / "cmp"
+    first = run_compare(["direct"], [4], 2, 0, out, SerialMap(), progress=False)
+    second = run_compare(["epf"], [4], 2, 0, out, SerialMap(), progress=False)
+    assert {r["controller"] for r in first} == {"direct"} and {r["controller"] for r in second} == {"epf"}
+    rows = read_rows(out / "cases.csv")
+    assert sorted(r["controller"] for r in rows) == ["direct", "direct", "epf", "epf"]

@@ -38,3 +38,21 @@ def test_shipped_models_are_the_safe_design():
         assert params.provenance["design"] == "safe" and params.provenance["time_weight"] == 1.0
     for name in ("fepf1-paper", "fepf2-paper"):
         assert load_params(SHIPPED[name]).design == DESIGNS["paper"]
+
+
+def test_the_clutter_models_are_the_safe_design_trained_with_clutter():
+    """fepf1-clutter / fepf2-clutter (docs/clutter.md): the safe design with the Close row's
+    floor, trained with every layout of worlds/clutter-training/ and validated on
+    worlds/clutter-validation/, never on the suite or the maps they are judged on."""
+    from fepf_pymunk.genome import is_monotone
+    from fepf_pymunk.params import SHIPPED, load_params
+    for name, tau in (("fepf1-clutter", "tau1"), ("fepf2-clutter", "tau2")):
+        params = load_params(SHIPPED[name])
+        p = params.provenance
+        assert p["design"] == "safe" and p["close_floor"] == 2 and is_monotone(params.genome)
+        assert params.threshold == tau
+        layouts = {w.split("/")[-1].split("-")[0] for w in p["worlds"] if "clutter-training" in w}
+        assert layouts == {"rooms", "maze", "city", "warehouse", "forest", "cells"}
+        assert any("clutter-validation" in w for w in p["validation_worlds"])
+        judged = [w for w in p["worlds"] + p["validation_worlds"] if "worlds/clutter/" in w or "worlds/maps" in w]
+        assert not judged

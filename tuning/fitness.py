@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from fepf_pymunk.controllers.base import Controller
 from fepf_pymunk.controllers.fepf import Fepf
 from fepf_pymunk.genome import Design
 from fepf_pymunk.metrics import METRIC
@@ -90,9 +91,13 @@ class Score:
 
 
 def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penalties: Penalties,
-                 design: Design = Design(), time_weight: float = 0.0) -> Score:
+                 design: Design = Design(), time_weight: float = 0.0, shield: bool = False) -> Score:
     params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
-    flight = fly(world, Fepf.build(world, params), threshold=threshold_m, give_up_after=GIVE_UP_AFTER_S)
+    controller: Controller = Fepf.build(world, params)
+    if shield:   # trained with the safety filter between it and the actuators (fepf_pymunk/shield.py)
+        from fepf_pymunk.shield import Shielded
+        controller = Shielded(controller)
+    flight = fly(world, controller, threshold=threshold_m, give_up_after=GIVE_UP_AFTER_S)
     m = {name: METRIC[name].value(flight) for name in (  # the metrics as declared once (metrics.METRICS)
         "uav_contacts", "obstacle_contacts", "out_of_region", "threshold_violations", "not_arrived",
         "total_path_length_m", "makespan_s", "flowtime_s")}
@@ -112,13 +117,13 @@ def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penal
 
 def evaluate(task: tuple) -> Score:
     """One individual on every world of the task, summed; never raises (a failure is scored).
-    ``task``: (genome, worlds, threshold_m, penalties[, design, time_weight])."""
+    ``task``: (genome, worlds, threshold_m, penalties[, design, time_weight[, shield]])."""
     genome, worlds, threshold_m, penalties, *rest = task
-    design, time_weight = (rest + [Design(), 0.0][len(rest):]) if len(rest) < 2 else rest
+    design, time_weight, shield = rest + [Design(), 0.0, False][len(rest):]
     total = Score(0.0, 0.0)
     try:
         for world in worlds:
-            total = total + score_flight(world, genome, threshold_m, penalties, design, time_weight)
+            total = total + score_flight(world, genome, threshold_m, penalties, design, time_weight, shield)
         if not math.isfinite(total.fitness):
             raise FloatingPointError(f"fitness is {total.fitness}")
         return total

@@ -213,12 +213,13 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         penalties: Penalties = Penalties(), mapper=None, checkpoint: Path | None = None,
         resume: bool = False, identity: dict | None = None, include=(), progress: bool = False,
         design: Design = Design(), time_weight: float = 0.0, validation=(), videos: Videos | None = None,
-        world_paths=(), validation_paths=()) -> RunState:
+        world_paths=(), validation_paths=(), shield: bool = False) -> RunState:
     """Run the GA (or continue it from ``checkpoint`` with ``resume``); returns the final state.
 
     ``validation`` worlds are never used to select: the best genome of each generation is
     flown on them for the logbook. ``videos`` renders what the GA scores (``Videos``), from
-    the world files ``world_paths`` and ``validation_paths``."""
+    the world files ``world_paths`` and ``validation_paths``. ``shield``: every flight with
+    the safety filter on (fepf_pymunk/shield.py)."""
     identity = identity or {}
     mapper = mapper or make_map(1)
     repair = repair_for(design)
@@ -249,7 +250,7 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         todo = [i for i, k in enumerate(keys) if k not in cache]
         todo_unique = list(dict.fromkeys(keys[i] for i in todo))
         genome_of = {keys[i]: pop[i] for i in todo}
-        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties, design, time_weight)
+        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties, design, time_weight, shield)
                                    for k in todo_unique])
         errors = state.errors if state is not None else []
         details = state.scores if state is not None else {}
@@ -281,7 +282,8 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
         if validation:
             if keys[best_i] not in state.validation:
                 state.validation[keys[best_i]] = asdict(mapper(evaluate, [(pop[best_i], validation, threshold_m,
-                                                                           penalties, design, time_weight)])[0])
+                                                                           penalties, design, time_weight,
+                                                                           shield)])[0])
             v = state.validation[keys[best_i]]
             row.update({f"val_{k}": v.get(k) for k in ("fitness", *LOG_SCORE_FIELDS)})
         state.rng_state = rng.bit_generator.state
@@ -318,6 +320,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument("--include", action="append", default=[], metavar="PARAMS",
                    help="put this parameter file's genome into the initial population")
+    p.add_argument("--shield", action="store_true",
+                   help="score every flight with the safety filter on (docs/safety.md): a model for NAME+shield")
     p.add_argument("--design", choices=sorted(DESIGNS), default="paper",
                    help="paper: the paper's reading (m_r up to 1.5, free rules, path-only fitness); safe: m_r up to "
                         "4, monotone Table II, goal fade, time-weight 1 (docs/safety.md). Default paper")
@@ -431,6 +435,8 @@ def _main(args) -> int:
         identity.update({"design": asdict(design), "time_weight": time_weight, "validate": list(args.validate)})
     if args.disturbance is not None:
         identity.update({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds})
+    if args.shield:   # runs without the filter keep their old identity
+        identity["shield"] = True
     videos = Videos(args.video, args.video_every) if args.video is not None else None
     try:
         mapper = make_map(args.workers, args.dask_scheduler)
@@ -439,7 +445,8 @@ def _main(args) -> int:
     try:
         state = run(worlds, threshold_m, args.seed, settings, penalties, mapper, checkpoint, args.resume,
                     identity, include, progress=not args.quiet, design=design, time_weight=time_weight,
-                    validation=validation, videos=videos, world_paths=args.world, validation_paths=args.validate)
+                    validation=validation, videos=videos, world_paths=args.world, validation_paths=args.validate,
+                    shield=args.shield)
     finally:
         mapper.close()
     log_csv, plot = out.with_suffix(".log.csv"), out.with_suffix(".convergence.png")
@@ -459,6 +466,7 @@ def _main(args) -> int:
         **({"close_floor": design.close_floor} if design.close_floor > 1 else {}),
         "time_weight": time_weight,
         **({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds} if args.disturbance else {}),
+        **({"shield": True} if args.shield else {}),
         "included": list(args.include),  # genomes put into generation 0
         "generations": state.generation + 1,
         "stopped": "stall" if state.stall >= settings.stall else "generations",

@@ -51,6 +51,8 @@ CONTROLLERS: dict[str, Factory] = {
     "fepf-handset": _fepf("fepf-handset"),
     "fepf1-paper": _fepf("fepf1-paper"),
     "fepf2-paper": _fepf("fepf2-paper"),
+    "fepf1-clutter": _fepf("fepf1-clutter"),
+    "fepf2-clutter": _fepf("fepf2-clutter"),
     "orca": _orca,
 }
 
@@ -58,10 +60,14 @@ CONTROLLERS: dict[str, Factory] = {
 def make_controller(name: str, world: WorldSpec, params: str | None = None) -> Controller:
     """Build a controller by name. Controllers are deterministic functions of the
     observation: randomness (a seed's Generator) belongs to the world and the loop."""
+    from fepf_pymunk.shield import SUFFIX, Shielded
+    if name.endswith(SUFFIX):   # the controller with the safety filter between it and the actuators
+        return Shielded(make_controller(name[:-len(SUFFIX)], world, params))
     try:
         factory = CONTROLLERS[name]
     except KeyError:
-        raise ValueError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)})") from None
+        raise ValueError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)}; "
+                         f"any of them{SUFFIX} with the safety filter)") from None
     return factory(world, params=params)
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -37,6 +38,9 @@ from fepf_pymunk.geometry import norm2
 from fepf_pymunk.step import Contact
 from fepf_pymunk.thresholds import Uncertainty
 from fepf_pymunk.world import WorldSpec
+
+if TYPE_CHECKING:
+    from fepf_pymunk.shield import Shield
 
 CIRCLE_SIDES = 16
 
@@ -102,6 +106,7 @@ class OrcaSpace:
         self.time = 0.0
         self.positions = np.array([u.start for u in world.uavs], dtype=float)
         self.velocities = np.zeros((n, 2))
+        self.shield: Shield | None = None   # the safety filter on the velocities ORCA picks (the loop sets it)
         self.active = np.ones(n, dtype=bool)
         self.n_active = n
         self.contacts: list[Contact] = []
@@ -175,8 +180,21 @@ class OrcaSpace:
         self._steps += 1
         self.time = self._steps * dt
         beta = wind_beta(drag) if wind is not None else 0.0
+        shield = self.shield
+        filtered = shield is not None
+        if shield is not None:   # the safety filter on ORCA's new velocities (shield.py), from where each UAV is now
+            before = self.velocities.copy()
+            for i in np.flatnonzero(self.active):
+                self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+            self.velocities[:] = shield.velocities(self.positions, before, self.velocities, self.active, dt)
         for i in np.flatnonzero(self.active):
-            self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+            if not filtered:
+                self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
+            elif wind is None and shield is not None and shield.changed[i]:   # ORCA moved it at its own velocity
+                self.positions[i] = self.positions[i] + self.velocities[i] * dt
+                self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
+                self.sim.set_agent_velocity(int(i), (float(self.velocities[i, 0]), float(self.velocities[i, 1])))
+                continue
             if wind is None:
                 self.positions[i] = self.sim.get_agent_position(int(i)).to_tuple()
                 continue

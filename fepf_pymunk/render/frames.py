@@ -28,6 +28,7 @@ ELLIPSE = (200, 40, 160)
 TEXT = (30, 30, 30)
 CONTACT = (220, 20, 20)
 WIND = (40, 150, 170)      # the air velocity at each UAV, and gust fronts
+SHIELD = (240, 170, 0)     # a UAV whose command the safety filter changed at that state
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
            (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 TRAIL_SECONDS = 20.0      # [s] how much trail stays visible
@@ -166,6 +167,8 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
             pygame.draw.circle(surf, _blend(colour(i), REGION, 0.5), c, max(2.0, vp.length(u.radius)))
             continue
         pygame.draw.circle(surf, _blend(colour(i), REGION, 0.55), c, max(3.0, vp.length(u.radius + tau)), 1)
+        if f.shielded is not None and f.shielded[min(k, len(f.shielded) - 1), i]:
+            pygame.draw.circle(surf, SHIELD, c, max(5.0, vp.length(u.radius) + 3), 3)   # the filter stepped in
         pygame.draw.circle(surf, colour(i), c, max(2.0, vp.length(u.radius)))
         tip = vp.to_px(pos[i] + vel[i] * ARROW_SECONDS)
         if np.linalg.norm(tip - c) > 2:
@@ -231,6 +234,10 @@ def _hud(scene: Scene, surf: pygame.Surface, t: float, k: int) -> None:
     lines = [f"{f.world.name} | {f.controller} | t = {t:6.2f} s",
              f"arrived {arrived}/{len(f.world.uavs)}   contacts {contacts}   tau = {f.threshold:.1f} m",
              "min separation so far " + (f"{sep:.2f} m" if np.isfinite(sep) else "-")]
+    if f.shielded is not None:
+        kk = min(k, len(f.shielded) - 1)
+        lines.append(f"safety filter: {int(f.shielded[kk].sum())} command(s) changed now (amber ring), "
+                     f"{int(f.shielded[:kk + 1].any(axis=1).sum())} recorded state(s) so far")
     if f.air_velocity is not None:
         speeds = np.hypot(f.air_velocity[k, :, 0], f.air_velocity[k, :, 1])[f.active[k]]
         gusts = len(_active_gusts(f, t))

@@ -1,0 +1,369 @@
+"""The safety filter (fepf_pymunk/shield.py): its QP against a real solver, its barriers,
+and flights that no longer touch anything."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import qpsolvers   # the QP reference (the test extra)
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fepf_pymunk.controllers import make_controller
+from fepf_pymunk.metrics import summarize
+from fepf_pymunk.shield import (MAX_CONSTRAINTS, POLYGON_SIDES, Shield, ShieldParams, Shielded, constraints_of,
+                                disturbance_bound, nearest_in, shield_step, step_barrier, workspace)
+from fepf_pymunk.simulation import fly
+from fepf_pymunk.world import load_world
+
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent / "worlds"
+QP_TOL = 1e-5        # [m/s^2] our exact QP against the interior-point solver's answer
+FEASIBLE_TOL = 1e-7  # [m/s^2] how far outside a half-plane the answer may be (rounding)
+
+
+def reference_nearest(g: np.ndarray, b: np.ndarray, a: np.ndarray):
+    """min |x - a|^2 s.t. g x >= b by Clarabel through qpsolvers (None: infeasible)."""
+    x = qpsolvers.solve_qp(np.eye(2), -a, -g, -b, solver="clarabel")
+    return None if x is None else np.asarray(x)
+
+
+def _solve(g, b, a):
+    out = np.empty(2)
+    ok = nearest_in(np.ascontiguousarray(g[:, 0]), np.ascontiguousarray(g[:, 1]), np.ascontiguousarray(b), len(b),
+                    float(a[0]), float(a[1]), out)
+    return ok, out
+
+
+half_planes = st.lists(st.tuples(st.floats(-math.pi, math.pi), st.floats(-30, 10)), min_size=1, max_size=40)
+
+
+@settings(max_examples=300, deadline=None)
+@given(half_planes, st.tuples(st.floats(-40, 40), st.floats(-40, 40)))
+def test_nearest_point_agrees_with_clarabel(planes, command):
+    """Random half-planes (unit normals, offsets) and a command: the same answer as a real
+    QP solver, or both find none."""
+    g = np.array([[math.cos(t), math.sin(t)] for t, _ in planes])
+    b = np.array([o for _, o in planes])
+    a = np.array(command)
+    ok, ours = _solve(g, b, a)
+    ref = reference_nearest(g, b, a)
+    if ref is None or (g @ ref < b - 1e-6).any():   # the solver says infeasible (or returns an infeasible point)
+        assert not ok or (g @ ours >= b - 1e-6).all()
+        return
+    if not ok:   # a degenerate case (an empty or one-point set, to the solver's tolerance): no room with a margin
+        tight = reference_nearest(g, b + 1e-5, a)
+        assert tight is None or (g @ tight < b + 1e-5 - 1e-6).any(), "the reference found room with a margin"
+        return
+    assert (g @ ours >= b - FEASIBLE_TOL * (1 + np.abs(b))).all()
+    assert np.linalg.norm(ours - a) <= np.linalg.norm(ref - a) + QP_TOL
+    assert np.linalg.norm(ours - ref) <= 1e-2   # the optimum is unique (to the interior-point answer's accuracy)
+
+
+def test_nearest_point_with_no_room_says_so():
+    g = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    ok, _ = _solve(g, np.array([1.0, 0.0]), np.zeros(2))   # x >= 1 and x <= 0
+    assert not ok
+
+
+def test_step_barrier_keeps_the_gap_when_held_exactly():
+    """The acceleration step_barrier asks, held for one period under the substeps' motion,
+    leaves h at the end at least (1 - decay) h now; a little less does not."""
+    rng = np.random.default_rng(5)
+    dt, decay, alpha, ds = 0.05, 0.5, 17.0, 0.05
+    for n_sub in (1, 4, 8):
+        lag = (n_sub - 1) / (2 * n_sub)
+        for _ in range(200):
+            d, u = rng.uniform(0.06, 5.0), rng.uniform(-14.0, 3.0)
+            h0, x = step_barrier(d, u, alpha, ds, dt, decay, lag)
+            if not math.isfinite(x):
+                continue
+
+            def h_end(acc):   # the physics' substeps: position with the old velocity, then the velocity
+                gap, rate = d, u
+                for _ in range(n_sub):
+                    gap += rate * dt / n_sub
+                    rate += acc * dt / n_sub
+                room = gap - ds
+                return (math.sqrt(2 * alpha * max(room, 0.0)) + rate) if room >= -1e-9 else -math.inf
+            want = (1 - decay) * max(h0, 0.0)
+            assert h_end(x) >= want - 1e-6
+            if x > -1e6:
+                assert h_end(x - 0.5) < want + 1e-9 or h_end(x) > want + 1e-6
+
+
+def _step(shield, pos, vel, radii, speeds, active, cmd, dt):
+    """shield_step on arrays: (out, stats)."""
+    n = len(pos)
+    out, stats = np.empty_like(cmd), np.empty((n, 4))
+    shield_step(pos, vel, radii, speeds, active, cmd, dt, *shield.arrays, out, stats, np.zeros(7),
+                np.zeros(n, dtype=np.int64), *workspace(n))
+    return out, stats
+
+
+def _constraints(shield, i, pos, vel, radii, speeds, active, dt):
+    """UAV i's half-planes looking at every other UAV: (g, b, first barrier, worst)."""
+    cap = POLYGON_SIDES + 1 + MAX_CONSTRAINTS
+    gx, gy, bb, hh, tg, st_i = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.zeros(4)
+    vector, discs, hulls, kind, bounds, oframe, ostart, oitems = shield.arrays
+    n = len(pos)
+    m, first, worst = constraints_of(i, pos, vel, radii, speeds, active, dt, vector, discs, hulls, kind, bounds,
+                                     np.arange(n, dtype=np.int64), n, oframe, ostart, oitems, gx, gy, bb, hh, tg,
+                                     st_i)
+    return np.stack([gx[:m], gy[:m]], axis=1), bb[:m].copy(), first, worst
+
+
+def _situation(rng, n, k_obstacles):
+    """Random UAVs (positions, velocities, radii, speeds), some near each other, and commands."""
+    pos = rng.uniform(0, 12, (n, 2))
+    vel = rng.normal(0, 3, (n, 2))
+    radii = rng.uniform(0.3, 0.6, n)
+    speeds = np.full(n, 7.0)
+    vel *= np.minimum(1.0, speeds / np.maximum(np.hypot(*vel.T), 1e-9))[:, None]
+    cmd = rng.normal(0, 8, (n, 2))
+    return pos, vel, radii, speeds, cmd
+
+
+def _world(tmp_path, obstacles: str = ""):
+    from conftest import world_text
+    path = tmp_path / "w.toml"
+    uavs = "".join(f"\n[[uav]]\nstart = [{10 + 3 * i}.0, 50.0]\ngoal = [{10 + 3 * i}.0, 90.0]\nradius = 0.5\n"
+                   f"speed = 7.0\n" for i in range(6))
+    path.write_text(world_text(uavs, obstacles, size="[100.0, 100.0]"))
+    return load_world(path)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 6), st.booleans())
+def test_each_filtered_command_solves_its_own_qp(seed, n, cooperative):
+    """Random UAVs near each other and an obstacle: each filtered command keeps every one of
+    its constraints and is no farther from the command than Clarabel's answer to the same
+    QP; where there is none, it is counted infeasible."""
+    import tempfile
+    rng = np.random.default_rng(seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        world = _world(Path(tmp), '\n[[obstacle]]\nname = "box"\n'
+                                  'polygon = [[4.0, 4.0], [8.0, 4.0], [8.0, 6.0], [4.0, 6.0]]\n')
+    shield = Shield(world, ShieldParams(cooperative=cooperative))
+    pos, vel, radii, speeds, cmd = _situation(rng, n, 1)
+    pos = np.where(((pos > [3.5, 3.5]) & (pos < [8.5, 6.5])).all(axis=1)[:, None], pos + [0.0, 4.0], pos)
+    active = np.ones(n, dtype=bool)
+    out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
+    for i in range(n):
+        g, b, first, _ = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt)
+        if len(b) == first:
+            assert np.array_equal(out[i], cmd[i]) and stats[i, 0] == 0
+            continue
+        ref = reference_nearest(g, b, cmd[i])
+        if ref is None or (g @ ref < b - 1e-6).any():
+            assert stats[i, 2] == 1, "no safe command: counted as infeasible"
+            continue
+        assert stats[i, 2] == 0
+        assert (g @ out[i] >= b - 1e-6 * (1 + np.abs(b))).all()
+        assert np.linalg.norm(out[i] - cmd[i]) <= np.linalg.norm(ref - cmd[i]) + QP_TOL
+
+
+@pytest.mark.parametrize("cooperative", [False, True])
+def test_the_decentralised_answer_is_safe_for_the_centralised_problem(tmp_path, cooperative):
+    """Every pair's full constraint n . (a_i - a_j) >= x holds when each UAV keeps its half;
+    the centralised QP (all UAVs at once, Clarabel) is never farther from the commands."""
+    world = _world(tmp_path)
+    shield = Shield(world, ShieldParams(cooperative=cooperative))
+    rng = np.random.default_rng(11)
+    p = shield.params
+    checked = 0
+    for _ in range(40):
+        n = 5
+        pos, vel, radii, speeds, cmd = _situation(rng, n, 0)
+        pos *= 0.4
+        active = np.ones(n, dtype=bool)
+        out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
+        if stats[:, 2].any():
+            continue
+        rows, rhs = [], []
+        for i in range(n):
+            for j in range(i + 1, n):
+                dp = pos[i] - pos[j]
+                dist = float(np.hypot(*dp))
+                nrm = dp / dist
+                u = float(nrm @ (vel[i] - vel[j]))
+                a_sum = 2 * p.braking if p.cooperative else p.braking
+                _, x = step_barrier(dist - radii[i] - radii[j], u, a_sum, p.safety_gap, world.dt, p.decay,
+                                    shield._vector[6])
+                if x <= -2 * p.thrust:
+                    continue
+                row = np.zeros(2 * n)
+                row[2 * i:2 * i + 2], row[2 * j:2 * j + 2] = nrm, -nrm
+                rows.append(row)
+                rhs.append(x)
+                assert nrm @ (out[i] - out[j]) >= x - 1e-6
+        if not rows:
+            continue
+        for i in range(n):   # the thrust polygon of each UAV
+            for k in range(POLYGON_SIDES):
+                row = np.zeros(2 * n)
+                ang = 2 * math.pi * k / POLYGON_SIDES
+                row[2 * i:2 * i + 2] = [-math.cos(ang), -math.sin(ang)]
+                rows.append(row)
+                rhs.append(-p.thrust)
+        G, h = np.array(rows), np.array(rhs)
+        ref = qpsolvers.solve_qp(np.eye(2 * n), -cmd.ravel(), -G, -h, solver="clarabel")
+        if ref is None:
+            continue
+        checked += 1
+        assert np.linalg.norm(ref - cmd.ravel()) <= np.linalg.norm(out.ravel() - cmd.ravel()) + 1e-5
+    assert checked >= 5
+
+
+@pytest.mark.parametrize("world_file", [ROOT / "worlds" / "head-on.toml", TESTS / "crossing4.toml",
+                                        TESTS / "head-on.toml"])
+def test_direct_with_the_filter_flies_head_on_and_crossing_without_contact(world_file):
+    world = load_world(world_file)
+    bare = summarize(fly(world, make_controller("direct", world)))
+    safe = fly(world, make_controller("direct+shield", world))
+    s = summarize(safe)
+    assert s["contacts"] == 0   # safety, not liveness: in the exactly symmetric worlds direct stops face to face
+    assert s["shield_interventions"] > 0
+    assert safe.shielded is not None and safe.shielded.any()
+    assert bare["contacts"] > 0   # the world is a test: without the filter, direct touches
+
+
+def test_direct_with_the_filter_keeps_off_a_wall_it_is_pushed_into():
+    """`direct` presses UAVs into the U building (their goals are behind it): without the
+    filter they touch it, with it they never do."""
+    world = load_world(ROOT / "worlds" / "u-building.toml")
+    assert summarize(fly(world, make_controller("direct", world)))["obstacle_contacts"] > 0
+    s = summarize(fly(world, make_controller("direct+shield", world)))
+    assert s["contacts"] == 0
+
+
+def test_the_filter_changes_nothing_where_nothing_is_near():
+    """A controller that keeps its distance flies bit for bit the same with the filter."""
+    world = load_world(ROOT / "worlds" / "random-14uav-seed0.toml")
+    a = fly(world, make_controller("epf", world))
+    b = fly(world, make_controller("epf+shield", world))
+    assert b.shield is not None and b.shield.interventions == 0
+    assert np.array_equal(a.positions, b.positions)
+    assert b.controller == "epf+shield"
+
+
+def test_a_wrapped_controller_answers_as_itself():
+    world = load_world(ROOT / "worlds" / "head-on.toml")
+    inner = make_controller("fepf1", world)
+    wrapped = Shielded(inner)
+    assert wrapped.threshold == inner.threshold and wrapped.name == f"{inner.name}+shield"
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_controller("nope+shield", world)
+
+
+@pytest.mark.parametrize("field,value", [("safety_gap", -1.0), ("decay", 0.0), ("decay", 1.5),
+                                         ("braking_fraction", 0.0), ("max_accel", float("nan")),
+                                         ("cooperative", 1)])
+def test_impossible_parameters_are_refused(field, value):
+    with pytest.raises(ValueError, match=field if field != "max_accel" else "max_accel"):
+        ShieldParams(**{field: value})
+
+
+def test_the_disturbance_bound_is_the_drag_of_the_strongest_air():
+    from fepf_pymunk.robustness import LEVELS
+    assert disturbance_bound(LEVELS["calm"], 1.0) == 0.0
+    bounds = [disturbance_bound(LEVELS[level], 1.5) for level in ("light", "moderate", "severe")]
+    assert 0 < bounds[0] < bounds[1] < bounds[2]
+    wind = LEVELS["moderate"].wind
+    assert bounds[1] >= wind.drag * math.hypot(*wind.velocity) / 1.5
+
+
+def test_the_air_makes_the_filter_ask_more():
+    world = load_world(ROOT / "worlds" / "head-on.toml")
+    calm, windy = Shield(world, ShieldParams()), Shield(world, ShieldParams(), disturbance=3.0)
+    assert windy.params.disturbance == 3.0 and windy.params.braking < calm.params.braking
+    assert windy._vector[5] > calm._vector[5]   # barriers bind from farther away
+
+
+def test_the_grid_finds_every_pair_that_can_bind(tmp_path):
+    """Many UAVs over a wide region, clustered: the grid's answer is exactly the one that
+    looks at every other UAV."""
+    world = _world(tmp_path)
+    shield = Shield(world, ShieldParams())
+    rng = np.random.default_rng(3)
+    n = 300
+    pos = np.concatenate([rng.uniform(0, 400, (n // 2, 2)), rng.uniform(100, 115, (n - n // 2, 2))])
+    vel = rng.normal(0, 3, (n, 2))
+    radii, speeds = np.full(n, 0.5), np.full(n, 7.0)
+    cmd = rng.normal(0, 8, (n, 2))
+    active = rng.random(n) > 0.1
+    out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
+    changed = 0
+    for i in np.flatnonzero(active):
+        g, b, first, worst = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt)
+        want = cmd[i].copy()
+        if len(b) > first:
+            ok, res = _solve(g, b, cmd[i])
+            want = res if ok else shield.params.thrust * g[worst]
+        if np.hypot(*(want - cmd[i])) <= 1e-9 * (1 + np.hypot(*cmd[i])):
+            want = cmd[i]
+        assert np.array_equal(out[i], want), i
+        changed += int(stats[i, 0])
+    assert changed > 10 and np.array_equal(out[~active], cmd[~active])
+
+
+def test_the_obstacle_grid_finds_every_obstacle_that_can_bind():
+    """A cluttered world, UAVs at random places and speeds: the static grid's answer is the
+    one that looks at every obstacle."""
+    world = load_world(ROOT / "worlds" / "clutter" / "city-01.toml")
+    shield = Shield(world, ShieldParams())
+    rng = np.random.default_rng(8)
+    n = 200
+    pos = rng.uniform(-5, max(world.size) + 5, (n, 2))
+    vel = rng.normal(0, 4, (n, 2))
+    radii, speeds, active = np.full(n, 0.5), np.full(n, 7.0), np.ones(n, dtype=bool)
+    cmd = rng.normal(0, 8, (n, 2))
+    out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
+    k = len(shield._bounds)
+    one_cell = (np.array([-1e9, -1e9, 4e9, 1.0, 1.0]), np.array([0, k], dtype=np.int64), np.arange(k, dtype=np.int64))
+    brute = Shield(world, ShieldParams())
+    brute._grid = one_cell
+    out2, stats2 = _step(brute, pos, vel, radii, speeds, active, cmd, world.dt)
+    assert np.array_equal(out, out2) and np.array_equal(stats, stats2)
+    assert stats[:, 0].sum() > 5
+
+
+def test_run_with_the_shield_flag_reports_what_the_filter_did(tmp_path):
+    import json
+
+    from conftest import run_cli
+    out = tmp_path / "s.json"
+    r = run_cli("run", TESTS / "head-on.toml", "--controller", "direct", "--shield", "--quiet", "--json", out)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(out.read_text())
+    assert s["controller"] == "direct+shield" and s["contacts"] == 0 and s["shield_interventions"] > 0
+    assert "safety filter: changed" in r.stdout
+    assert all("shield_interventions" in u for u in s["uavs"])
+
+
+def test_an_unknown_controller_with_the_suffix_is_one_line_exit_2():
+    from conftest import run_cli
+    r = run_cli("run", TESTS / "head-on.toml", "--controller", "nope+shield")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "nope+shield" in r.stderr
+
+
+def test_compare_worlds_with_the_shield_flies_both_side_by_side(tmp_path):
+    import csv
+    import shutil
+
+    from conftest import run_cli
+    worlds = tmp_path / "w"
+    worlds.mkdir()
+    shutil.copy(ROOT / "worlds" / "clutter" / "rooms-01.toml", worlds / "rooms-01.toml")
+    r = run_cli("compare", "--worlds", worlds, "--controllers", "direct", "--shield", "--routes", "auto",
+                "--workers", "1", "--quiet", "--out", tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(open(tmp_path / "out" / "flights.csv")))
+    assert [x["controller"] for x in rows] == ["direct", "direct+shield"]
+    assert rows[0]["shield_interventions"] == "" and int(rows[1]["shield_interventions"]) > 0
+    assert int(rows[1]["contacts"]) == 0
+    assert "direct+shield" in (tmp_path / "out" / "report.md").read_text()
