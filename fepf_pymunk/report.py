@@ -87,6 +87,30 @@ def summary_table(rows: list[dict], controllers: list[str]) -> list[str]:
     return lines
 
 
+def shield_table(rows: list[dict], controllers: list[str], group: str | None = None) -> list[str]:
+    """What the safety filter did, per filtered controller (and per ``group`` value, e.g.
+    the level): flights, flights it stepped in, interventions, infeasible steps, the
+    largest change; no lines when no controller flew with it."""
+    shielded = [c for c in controllers if c.endswith("+shield")]
+    if not shielded:
+        return []
+    groups = sorted({r[group] for r in rows}, key=lambda g: [r[group] for r in rows].index(g)) if group else [None]
+    lines = ["## The safety filter", "", "(UAV, step) pairs whose command it changed; steps where no command kept "
+             "every barrier (full braking instead); the largest change (docs/safety.md).", "",
+             f"| {group + ' | ' if group else ''}controller | flights | flights it changed | interventions | "
+             "infeasible steps | largest change [m/s^2] |", "|---" * (6 + bool(group)) + "|"]
+    for g in groups:
+        for c in shielded:
+            rs = [r for r in rows if r["controller"] == c and (group is None or r[group] == g)]
+            if not rs:
+                continue
+            num = [int(r.get("shield_interventions") or 0) for r in rs]
+            lines.append(f"| {str(g) + ' | ' if group else ''}{c} | {len(rs)} | {sum(v > 0 for v in num)} | {sum(num)} | "
+                         f"{sum(int(r.get('shield_infeasible') or 0) for r in rs)} | "
+                         f"{max(float(r.get('shield_max_change_mps2') or 0.0) for r in rs):.2f} |")
+    return lines + [""]
+
+
 def _plots(rows, controllers, out: Path) -> list[str]:
     from fepf_pymunk.plots import figure, save
     others = [c for c in controllers if c != REFERENCE]
@@ -208,6 +232,7 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                              f"{int((v < 1).sum())} | {int((v > 1).sum())} |")
         lines.append("")
     lines += ["## Contacts and arrivals", ""] + summary_table(rows, controllers) + [""]
+    lines += shield_table(rows, controllers)
     pictures = _plots(rows, controllers, out)
     if pictures:
         lines += ["## Figures", ""] + [f"![{p}]({p})" for p in pictures] + [""]

@@ -171,6 +171,8 @@ def write_report(rows: list[dict], levels: list[str], controllers: list[str], ou
             lines.append(f"| {lv} | {st['n']} | {st['a_larger']} | {st['b_larger']} | {st['median_difference']:.3f} | "
                          f"{st['p_value']:.3g} |")
         lines.append("")
+    from fepf_pymunk.report import shield_table
+    lines += shield_table(rows, controllers, group="level")
     picture = _plot(table, levels, controllers, out)
     lines += [f"![{picture}]({picture})", ""]
     text = "\n".join(lines)

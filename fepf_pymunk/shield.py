@@ -77,6 +77,7 @@ SUFFIX = "+shield"         # a controller's name with the filter on
 POLYGON = np.array([[math.cos(2 * math.pi * k / POLYGON_SIDES), math.sin(2 * math.pi * k / POLYGON_SIDES)]
                     for k in range(POLYGON_SIDES)])   # the thrust polygon's directions (a compiled constant)
 EPS = 1e-12
+GRID_CELLS_PER_UAV = 16    # the UAV grid's cells at most (a sparse world's cells grow beyond the reach)
 
 # per-UAV outputs: changed (0/1), |change| [m/s^2], infeasible (0/1), constraints dropped
 O_CHANGED, O_CHANGE, O_INFEASIBLE, O_DROPPED = range(4)
@@ -327,9 +328,9 @@ def shield_step(pos, vel, radii, speeds, active, cmd, dt, params, discs, hulls, 
     cell = params[5] + 2.0 * r_max
     if x1 < x0:
         x0 = y0 = x1 = y1 = 0.0
-    cell = max(cell, math.sqrt((x1 - x0) * (y1 - y0) / (4.0 * n + 1.0)), 1e-6)   # about 4 N cells at most
+    cell = max(cell, math.sqrt((x1 - x0) * (y1 - y0) / (GRID_CELLS_PER_UAV * n + 1.0)), 1e-6)   # cells: at most
     cols, rows = int((x1 - x0) / cell) + 1, int((y1 - y0) / cell) + 1
-    while cols * rows > 4 * n + 16:
+    while cols * rows > GRID_CELLS_PER_UAV * n + 16:   # about GRID_CELLS_PER_UAV a UAV
         cell *= 1.25
         cols, rows = int((x1 - x0) / cell) + 1, int((y1 - y0) / cell) + 1
     n_cells = cols * rows
@@ -449,7 +450,7 @@ class ShieldStats:
 def workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
     """``shield_step``'s scratch for ``n`` UAVs: (floats, ints)."""
     cap = POLYGON_SIDES + 1 + MAX_CONSTRAINTS
-    return np.zeros(5 * cap + 2), np.zeros(2 * (4 * n + 17) + 3 * n, dtype=np.int64)
+    return np.zeros(5 * cap + 2), np.zeros(2 * (GRID_CELLS_PER_UAV * n + 17) + 3 * n, dtype=np.int64)
 
 
 def obstacle_grid(bounds: np.ndarray, margin: float, region: tuple[float, float], n_uavs: int):

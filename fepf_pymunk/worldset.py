@@ -228,6 +228,8 @@ def write_report(flights: list[dict], bounds: list[dict], controllers: list[str]
                          f"{r['contacts']} ({r['worlds_with_contact']}) | {r['threshold_violations']} | {r['deadlocks']} | "
                          f"{_ratio(r['path_over_lb'])} | {_ratio(r['makespan_over_lb'])} |")
         lines.append("")
+    from fepf_pymunk.report import shield_table
+    lines += shield_table(flights, controllers, group="route" if len(routes) > 1 else None)
     bad = [r for r in flights if r["contacts"] or not r["all_arrived"]]
     if bad:
         lines += ["## Worlds with a contact or a UAV not home", "", "| world | controller | route | home | contacts | "

@@ -366,4 +366,5 @@ def test_compare_worlds_with_the_shield_flies_both_side_by_side(tmp_path):
     assert [x["controller"] for x in rows] == ["direct", "direct+shield"]
     assert rows[0]["shield_interventions"] == "" and int(rows[1]["shield_interventions"]) > 0
     assert int(rows[1]["contacts"]) == 0
-    assert "direct+shield" in (tmp_path / "out" / "report.md").read_text()
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## The safety filter" in report and "| direct+shield | 1 | 1 |" in report

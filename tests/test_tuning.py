@@ -241,3 +241,21 @@ def test_training_under_a_disturbance(tmp_path):
         proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
                               timeout=120)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_ga_trains_with_the_safety_filter_on(tmp_path):
+    """`--shield` scores every flight with the filter (a model for NAME+shield): the file
+    says so, and a flight scored with it does not touch where the genome alone would be
+    pressed into a wall."""
+    from fepf_pymunk.world import load_world
+    from tuning.fitness import score_flight
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
+    out = tmp_path / "s.toml"
+    cmd = ga_command(out, "--shield")
+    cmd[cmd.index("--generations") + 1] = "2"
+    done = subprocess.run(cmd, cwd=ROOT, env=env, timeout=600, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    params = load_params(out)
+    assert params.provenance["shield"] is True
+    u_building = load_world(ROOT / "worlds" / "u-building.toml")
+    assert score_flight(u_building, params.genome, 2.0, Penalties(), shield=True).obstacle_contacts == 0
