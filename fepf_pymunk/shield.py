@@ -524,6 +524,8 @@ class Shield:
         self._per_uav = np.zeros(n, dtype=np.int64)
         self._work = workspace(n)
         self.changed = np.zeros(n, dtype=bool)   # whose command the last step changed
+        self._tail = (*self.arrays, self._acc, self._per_uav, *self._work, self._cmd, self._out, self._stats,
+                      self.changed)   # shield_forces' arguments after dt, built once
 
     @property
     def stats(self) -> ShieldStats:
@@ -544,8 +546,7 @@ class Shield:
 
     def __call__(self, obs: "Observation", forces: np.ndarray) -> np.ndarray:
         return shield_forces(obs.positions, obs.velocities, self._radii, self._speeds, obs.active, forces, obs.masses,
-                             float(obs.drag), float(obs.dt), *self.arrays, self._acc, self._per_uav, *self._work,
-                             self._cmd, self._out, self._stats, self.changed)
+                             float(obs.drag), float(obs.dt), *self._tail)
 
     def velocities(self, positions: np.ndarray, before: np.ndarray, after: np.ndarray, active: np.ndarray,
                    dt: float) -> np.ndarray:

@@ -299,6 +299,10 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     if shield_params is not None:
         from fepf_pymunk.shield import Shield, disturbance_bound
         velocity_level = isinstance(controller, VelocityController)   # ORCA: its engine filters its velocities
+        if velocity_level:   # it sets velocities: a step's change may be up to reversing at full speed, not the thrust
+            from dataclasses import replace
+            vmax = max(u.speed for u in world.uavs)
+            shield_params = replace(shield_params, max_accel=max(shield_params.max_accel, 2.0 * vmax / world.dt))
         shield = Shield(world, shield_params, disturbance_bound(weather, UAV_MASS_KG),
                         lag=1.0 if velocity_level else None)
         if velocity_level:

@@ -368,3 +368,14 @@ def test_compare_worlds_with_the_shield_flies_both_side_by_side(tmp_path):
     assert int(rows[1]["contacts"]) == 0
     report = (tmp_path / "out" / "report.md").read_text()
     assert "## The safety filter" in report and "| direct+shield | 1 | 1 |" in report
+
+
+def test_orca_with_the_filter_keeps_off_the_walls_in_wind():
+    """ORCA's engine sets velocities: the filter reads a step's change as the acceleration
+    asked (up to reversing at full speed). In a windy maze of the suite ORCA alone touches
+    the walls; with the filter it does not, and every UAV still gets home."""
+    world = load_world(ROOT / "worlds" / "clutter" / "maze-06.toml")
+    bare = summarize(fly(world, make_controller("orca", world)))
+    safe = summarize(fly(world, make_controller("orca+shield", world)))
+    assert bare["contacts"] > 0
+    assert safe["contacts"] == 0 and safe["arrived"] == bare["arrived"] == len(world.uavs)
