@@ -28,7 +28,6 @@ TARGET = 1.20
 
 
 def timed(world, name: str, max_time):
-    flight = None
     t0 = time.perf_counter()
     flight = fly(world, make_controller(name, world), max_time=max_time)
     return time.perf_counter() - t0, flight

@@ -96,6 +96,32 @@ class Clearance:
         return self.segments, self.discs, self.grid, self.start, self.items, self.stamp
 
 
+@njit(cache=True, _nrt=False)
+def _walk_start(fx, fy, gx, gy, nx, ny):
+    """The cells a segment crosses, from (fx, fy) to (gx, gy) in cell units (a DDA): the
+    first and last cell, the steps, the parameter per cell and to the next grid line on
+    each axis, and how many moves (|di| + |dj|) reach the last cell."""
+    i, j = min(max(int(fx), 0), nx - 1), min(max(int(fy), 0), ny - 1)
+    ie, je = min(max(int(gx), 0), nx - 1), min(max(int(gy), 0), ny - 1)
+    dx, dy = gx - fx, gy - fy
+    si = 1 if dx > 0 else -1
+    sj = 1 if dy > 0 else -1
+    tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
+    tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
+    tmx = ((i + 1 - fx) if dx > 0 else (fx - i)) * tdx if dx != 0.0 else np.inf
+    tmy = ((j + 1 - fy) if dy > 0 else (fy - j)) * tdy if dy != 0.0 else np.inf
+    return i, j, ie, je, si, sj, tdx, tdy, tmx, tmy, abs(ie - i) + abs(je - j)
+
+
+@njit(cache=True, _nrt=False)
+def _walk_step(i, j, ie, je, si, sj, tdx, tdy, tmx, tmy):
+    """One step toward the last cell: along the axis whose next grid line comes first,
+    unless that axis is done (so exactly |di| + |dj| steps, whatever the rounding)."""
+    if (tmx < tmy and i != ie) or j == je:
+        return i + si, j, tmx + tdx, tmy
+    return i, j + sj, tmx, tmy + tdy
+
+
 @njit(cache=True)
 def _fill_grid(segments, discs, grid, grow):
     """CSR lists of the items each cell lists (two passes: count, then fill), each cell's
@@ -121,28 +147,14 @@ def _fill_grid(segments, discs, grid, grow):
             if it < n_seg:
                 fx, fy = (segments[it, 0] - x0) / cell, (segments[it, 1] - y0) / cell
                 gx, gy = (segments[it, 2] - x0) / cell, (segments[it, 3] - y0) / cell
-                i, j = min(max(int(fx), 0), nx - 1), min(max(int(fy), 0), ny - 1)
-                ie, je = min(max(int(gx), 0), nx - 1), min(max(int(gy), 0), ny - 1)
-                dx, dy = gx - fx, gy - fy
-                si = 1 if dx > 0 else -1
-                sj = 1 if dy > 0 else -1
-                tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
-                tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
-                tmx = ((i + 1 - fx) if dx > 0 else (fx - i)) * tdx if dx != 0.0 else np.inf
-                tmy = ((j + 1 - fy) if dy > 0 else (fy - j)) * tdy if dy != 0.0 else np.inf
-                n_moves = abs(ie - i) + abs(je - j)
+                i, j, ie, je, si, sj, tdx, tdy, tmx, tmy, n_moves = _walk_start(fx, fy, gx, gy, nx, ny)
                 for move in range(n_moves + 1):
                     for cj in range(max(j - 1, 0), min(j + 2, ny)):
                         for ci in range(max(i - 1, 0), min(i + 2, nx)):
                             _put(cj * nx + ci, it, phase, start, fill, items, mark)
                     if move == n_moves:
                         break
-                    if (tmx < tmy and i != ie) or j == je:
-                        i += si
-                        tmx += tdx
-                    else:
-                        j += sj
-                        tmy += tdy
+                    i, j, tmx, tmy = _walk_step(i, j, ie, je, si, sj, tdx, tdy, tmx, tmy)
             else:
                 d = it - n_seg
                 i0 = max(0, int((discs[d, 0] - discs[d, 2] - grow - x0) / cell))
@@ -241,18 +253,8 @@ def segment_clear(px, py, qx, qy, threshold, segments, discs, grid, start, items
         return True  # wholly outside the grid: nothing within the margin
     ax, ay = px + t0 * (qx - px), py + t0 * (qy - py)
     bx, by = px + t1 * (qx - px), py + t1 * (qy - py)
-    fx, fy = (ax - x0) / cell, (ay - y0) / cell
-    gx, gy = (bx - x0) / cell, (by - y0) / cell
-    i, j = min(max(int(fx), 0), nx - 1), min(max(int(fy), 0), ny - 1)
-    ie, je = min(max(int(gx), 0), nx - 1), min(max(int(gy), 0), ny - 1)
-    dx, dy = gx - fx, gy - fy
-    si = 1 if dx > 0 else -1
-    sj = 1 if dy > 0 else -1
-    tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
-    tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
-    tmx = ((i + 1 - fx) if dx > 0 else (fx - i)) * tdx if dx != 0.0 else np.inf
-    tmy = ((j + 1 - fy) if dy > 0 else (fy - j)) * tdy if dy != 0.0 else np.inf
-    n_moves = abs(ie - i) + abs(je - j)
+    i, j, ie, je, si, sj, tdx, tdy, tmx, tmy, n_moves = _walk_start((ax - x0) / cell, (ay - y0) / cell,
+                                                                    (bx - x0) / cell, (by - y0) / cell, nx, ny)
     stamp[-1] += 1
     tick = stamp[-1]
     for move in range(n_moves + 1):
@@ -266,12 +268,5 @@ def segment_clear(px, py, qx, qy, threshold, segments, discs, grid, start, items
                 return False
         if move == n_moves:
             break
-        # one step toward the end cell: the axis whose next grid line comes first, unless
-        # that axis is already done (so exactly |di| + |dj| steps, whatever the rounding)
-        if (tmx < tmy and i != ie) or j == je:
-            i += si
-            tmx += tdx
-        else:
-            j += sj
-            tmy += tdy
+        i, j, tmx, tmy = _walk_step(i, j, ie, je, si, sj, tdx, tdy, tmx, tmy)
     return True

@@ -200,7 +200,9 @@ def _cmd_run(args) -> int:
     flag = "--compare" if args.compare is not None else "--controller"
     names = _controller_names(args.compare if args.compare is not None else args.controller, args.world, flag,
                               "on" if args.shield else None)
-    if args.params is not None and not {"fepf", "fepf+shield"} & set(names):
+    from fepf_pymunk.shield import SUFFIX
+    tunable = ("fepf", "fepf" + SUFFIX)   # the FEPF a parameter file sets, with or without the filter
+    if args.params is not None and not set(tunable) & set(names):
         raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
                                                   f"--controller fepf only, not {', '.join(names)}")
     if args.follow is not None and not (args.video or args.snapshot or args.plot):
@@ -222,7 +224,7 @@ def _cmd_run(args) -> int:
     summaries: list[dict] = []
     explaining = None
     for name in names:
-        controller = build_controller(name, world, args.params if name in ("fepf", "fepf+shield") else None)
+        controller = build_controller(name, world, args.params if name in tunable else None)
         watch = None
         if args.explain and not flights:
             from fepf_pymunk.explain import explain_request

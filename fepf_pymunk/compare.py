@@ -107,16 +107,11 @@ def read_rows(path: Path) -> list[dict]:
 
 def write_rows(path: Path, rows: list[dict]) -> None:
     """The CSV in case order, controllers in their first-seen order within a case."""
+    from fepf_pymunk.metrics import with_shield_columns
     order: dict[str, int] = {}
     atomic.write_csv(path, sorted(rows, key=lambda r: (r["uavs"], r["case"],
                                                        order.setdefault(r["controller"], len(order)))),
-                     columns_for(r["controller"] for r in rows))
-
-
-def columns_for(controllers) -> tuple[str, ...]:
-    """The CSV's columns: the filter's only when some controller flew with it."""
-    from fepf_pymunk.metrics import shield_columns
-    return COLUMNS[:-1] + shield_columns(controllers) + COLUMNS[-1:]
+                     with_shield_columns(COLUMNS, [r["controller"] for r in rows]))
 
 
 def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,

@@ -15,6 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from fepf_pymunk.shield import SUFFIX
 from fepf_pymunk.simulation import DEADLOCK_S, Flight
 
 
@@ -115,13 +116,18 @@ METRICS: tuple[Metric, ...] = (
 )
 METRIC = {m.name: m for m in METRICS}
 # the safety filter's columns: in a CSV only when one of its controllers flew with it (shield.py)
-SHIELD_METRICS = ("shield_interventions", "shield_steps", "shield_uavs", "shield_max_change_mps2",
-                  "shield_mean_change_mps2", "shield_infeasible")
+SHIELD_METRICS = tuple(m.name for m in METRICS if m.name.startswith("shield_"))
 
 
 def shield_columns(controllers) -> tuple[str, ...]:
     """SHIELD_METRICS if any of ``controllers`` (names) flies with the filter, else none."""
-    return SHIELD_METRICS if any(str(c).endswith("+shield") for c in controllers) else ()
+    return SHIELD_METRICS if any(str(c).endswith(SUFFIX) for c in controllers) else ()
+
+
+def with_shield_columns(columns: tuple[str, ...], controllers) -> tuple[str, ...]:
+    """A CSV's ``columns`` (ending in wall_seconds) with the filter's before the last, when
+    some of ``controllers`` flew with it."""
+    return columns[:-1] + shield_columns(controllers) + columns[-1:]
 
 
 def measured(flight: Flight) -> dict[str, Any]:
@@ -228,7 +234,7 @@ def table(summary: dict) -> str:
                     f"(no progress for {DEADLOCK_S:g} s)")
     elif summary.get("deadlocks"):
         rows.append(f"{'':<12} {summary['deadlocks']} deadlock(s) (no progress for {DEADLOCK_S:g} s)")
-    if summary["controller"].endswith("+shield"):
+    if summary["controller"].endswith(SUFFIX):
         rows.append(f"{'':<12} safety filter: changed {summary['shield_interventions']} command(s) of "
                     f"{summary['shield_uavs']} UAV(s) in {summary['shield_steps']} step(s), largest change "
                     f"{fmt(summary['shield_max_change_mps2'], '.2f')} m/s^2, mean "

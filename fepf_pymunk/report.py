@@ -20,6 +20,7 @@ import numpy as np
 
 from fepf_pymunk import atomic
 from fepf_pymunk.metrics import METRIC
+from fepf_pymunk.shield import SUFFIX
 
 REFERENCE = "epf"
 PAIRED = ("total_path_length_m", "makespan_s")  # Table VI and the paired statistics, in this order
@@ -91,10 +92,10 @@ def shield_table(rows: list[dict], controllers: list[str], group: str | None = N
     """What the safety filter did, per filtered controller (and per ``group`` value, e.g.
     the level): flights, flights it stepped in, interventions, infeasible steps, the
     largest change; no lines when no controller flew with it."""
-    shielded = [c for c in controllers if c.endswith("+shield")]
+    shielded = [c for c in controllers if c.endswith(SUFFIX)]
     if not shielded:
         return []
-    groups = sorted({r[group] for r in rows}, key=lambda g: [r[group] for r in rows].index(g)) if group else [None]
+    groups = list(dict.fromkeys(r[group] for r in rows)) if group else [None]
     lines = ["## The safety filter", "", "(UAV, step) pairs whose command it changed; steps where no command kept "
              "every barrier (full braking instead); the largest change (docs/safety.md).", "",
              f"| {group + ' | ' if group else ''}controller | flights | flights it changed | interventions | "

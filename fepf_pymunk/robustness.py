@@ -44,8 +44,8 @@ def fly_level(task: tuple) -> dict:
 
 
 def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: list[str]) -> None:
-    from fepf_pymunk.metrics import shield_columns
-    columns = COLUMNS[:-1] + shield_columns({r["controller"] for r in rows} | set(controllers)) + COLUMNS[-1:]
+    from fepf_pymunk.metrics import with_shield_columns
+    columns = with_shield_columns(COLUMNS, [r["controller"] for r in rows] + list(controllers))
     lv = {v: k for k, v in enumerate(levels)}
     co = {c: k for k, c in enumerate(controllers)}
     atomic.write_csv(path, sorted(rows, key=lambda r: (lv.get(r["level"], len(lv)), r["level"], r["uavs"], r["case"],

@@ -209,7 +209,6 @@ def constraints_of(i, pos, vel, radii, speeds, active, dt, params, discs, hulls,
     the obstacles from the static grid ``oframe`` (x0, y0, cell, columns, rows), ``ostart``,
     ``oitems`` (``obstacle_grid``).
     Returns (constraints, barriers' first index, index of the smallest h or -1)."""
-    n = pos.shape[0]
     safety_gap, decay, thrust, braking, dist_bound, reach, lag = params[0], params[1], params[2], params[3], \
         params[4], params[5], params[6]
     cooperative = params[7] > 0.0
@@ -489,8 +488,16 @@ class Shield:
     to a force. Built by the loop (it knows the air), one instance a flight."""
 
     def __init__(self, world: "WorldSpec", params: "ShieldParams", disturbance: float = 0.0,
-                 lag: float | None = None):
-        self.params = params if disturbance <= params.disturbance else replace(params, disturbance=disturbance)
+                 velocity_level: bool = False):
+        """``velocity_level``: for an engine that sets velocities (ORCA's): the new velocity
+        moves the UAV the whole period (lag 1), and a step's change may be anything up to
+        reversing at full speed (2 v / dt), not the autopilot's thrust."""
+        vmax = max((u.speed for u in world.uavs), default=0.0)
+        if disturbance > params.disturbance:
+            params = replace(params, disturbance=disturbance)
+        if velocity_level:
+            params = replace(params, max_accel=max(params.max_accel, 2.0 * vmax / world.dt))
+        self.params = params
         obstacles = ObstacleSet.pieces_of(world.obstacles)   # the true shapes as convex pieces
         circle_row, poly_row = obstacles.rows
         self._kind = np.ascontiguousarray(np.stack([circle_row >= 0, np.where(circle_row >= 0, circle_row, poly_row)],
@@ -502,10 +509,9 @@ class Shield:
                                            else np.zeros((2, 0, 1, 2)))
         p = self.params
         n = len(world.uavs)
-        vmax = max((u.speed for u in world.uavs), default=0.0)
         substeps = max(1, math.ceil(vmax * world.dt / MAX_SUBSTEP_TRAVEL_M))   # as physics.AirSpace steps
-        if lag is None:   # position before velocity: x moves the gap by lag x dt^2
-            lag = (substeps - 1) / (2 * substeps)
+        # position before velocity: x moves the gap by lag x dt^2 (a velocity-level engine: the whole period)
+        lag = 1.0 if velocity_level else (substeps - 1) / (2 * substeps)
         reach = p.reach(vmax, world.dt, lag)
         self._bounds = np.ascontiguousarray(np.concatenate([obstacles.bound_center.reshape(-1, 2),
                                                             obstacles.bound_radius.reshape(-1, 1),
@@ -550,9 +556,8 @@ class Shield:
 
     def velocities(self, positions: np.ndarray, before: np.ndarray, after: np.ndarray, active: np.ndarray,
                    dt: float) -> np.ndarray:
-        """For an engine that sets velocities (ORCA's): the change ``before`` -> ``after``
-        as the acceleration asked, filtered (built with lag 1: the new velocity moves the
-        UAV the whole period), back to velocities."""
+        """For an engine that sets velocities (ORCA's; built with ``velocity_level``): the
+        change ``before`` -> ``after`` as the acceleration asked, filtered, back to velocities."""
         filtered = before + self._filter(positions, before, (after - before) / dt, active, dt) * dt
         return np.where(self.changed[:, None], filtered, after)   # unchanged: ORCA's own, bit for bit
 

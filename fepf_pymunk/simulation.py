@@ -270,12 +270,12 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     t_route = 0.0   # [s] of wall time: building the routes (once per world and process) and following them
     if world.route != "none":  # routes.py: each UAV heads for the farthest point of its route it sees
         from fepf_pymunk.routes import RouteFollower, route_plan
-        t_route = clock_start = _time.perf_counter()
+        clock_start = _time.perf_counter()
         follower = RouteFollower(route_plan(world, float(threshold)), world.dt)
         t_route = _time.perf_counter() - clock_start
     route_lengths = None if follower is None else np.array([np.hypot(*np.diff(r, axis=0).T).sum()
                                                             for r in follower.routes])
-    book, path, _, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
+    book, path, togo, stall, flags = _book(world, fleet, air.positions, give_up_after, limit, route_lengths)
     target_log = np.zeros((rows, n, 2)) if follower is not None else None
     events = flags[0]
     exits: list[RegionExit] = []
@@ -299,12 +299,7 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     if shield_params is not None:
         from fepf_pymunk.shield import Shield, disturbance_bound
         velocity_level = isinstance(controller, VelocityController)   # ORCA: its engine filters its velocities
-        if velocity_level:   # it sets velocities: a step's change may be up to reversing at full speed, not the thrust
-            from dataclasses import replace
-            vmax = max(u.speed for u in world.uavs)
-            shield_params = replace(shield_params, max_accel=max(shield_params.max_accel, 2.0 * vmax / world.dt))
-        shield = Shield(world, shield_params, disturbance_bound(weather, UAV_MASS_KG),
-                        lag=1.0 if velocity_level else None)
+        shield = Shield(world, shield_params, disturbance_bound(weather, UAV_MASS_KG), velocity_level=velocity_level)
         if velocity_level:
             air.shield = shield   # type: ignore[attr-defined]  # a velocity-level engine (OrcaSpace) filters
     shield_log = np.zeros((rows, n), dtype=bool) if shield is not None else None
@@ -418,8 +413,8 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
           route_lengths: np.ndarray | None = None):
     """after_step's packed arrays: goals (N, 2), path, closest, last progress, speeds,
     route length to go and longest stall (N each), then the B_* scalars; and the (2, N)
-    event and in-region flags. Returns the book, its path, closest, to-go and stall views
-    and the flags."""
+    event and in-region flags. Returns the book, its path, to-go and stall views and the
+    flags."""
     n = len(fleet.radii)
     book = np.zeros(BOOK_PER_UAV * n + 6)
     goals = fleet.goals
@@ -439,7 +434,7 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
     book[s + B_LIMIT] = limit
     flags = np.zeros((2, n), dtype=np.int64)
     flags[1] = 1  # every UAV starts inside the region
-    return book, book[2 * n:3 * n], book[3 * n:4 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
+    return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
 
 
 def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):

@@ -122,8 +122,8 @@ INT_COLUMNS = ("uavs", "arrived", "contacts", "uav_contacts", "obstacle_contacts
 
 def flight_columns(flights: list[dict]) -> tuple[str, ...]:
     """flights.csv's columns: the safety filter's only when some controller flew with it."""
-    from fepf_pymunk.metrics import shield_columns
-    return FLIGHT_COLUMNS[:-1] + shield_columns(r["controller"] for r in flights) + FLIGHT_COLUMNS[-1:]
+    from fepf_pymunk.metrics import with_shield_columns
+    return with_shield_columns(FLIGHT_COLUMNS, [r["controller"] for r in flights])
 
 
 def read_flights(out: Path) -> list[dict]:

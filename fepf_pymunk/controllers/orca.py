@@ -107,6 +107,8 @@ class OrcaSpace:
         self.positions = np.array([u.start for u in world.uavs], dtype=float)
         self.velocities = np.zeros((n, 2))
         self.shield: Shield | None = None   # the safety filter on the velocities ORCA picks (the loop sets it)
+        self._large: np.ndarray | None = None   # obstacles too large for the k-d tree's reach (_obstacle_candidates)
+        self._reach = 0.0
         self.active = np.ones(n, dtype=bool)
         self.n_active = n
         self.contacts: list[Contact] = []
@@ -181,16 +183,13 @@ class OrcaSpace:
         self.time = self._steps * dt
         beta = wind_beta(drag) if wind is not None else 0.0
         shield = self.shield
-        filtered = shield is not None
+        before = self.velocities.copy() if shield is not None else self.velocities   # the filter's start
+        for i in np.flatnonzero(self.active):
+            self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
         if shield is not None:   # the safety filter on ORCA's new velocities (shield.py), from where each UAV is now
-            before = self.velocities.copy()
-            for i in np.flatnonzero(self.active):
-                self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
             self.velocities[:] = shield.velocities(self.positions, before, self.velocities, self.active, dt)
         for i in np.flatnonzero(self.active):
-            if not filtered:
-                self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
-            elif wind is None and shield is not None and shield.changed[i]:   # ORCA moved it at its own velocity
+            if wind is None and shield is not None and shield.changed[i]:   # ORCA moved it at its own velocity
                 self.positions[i] = self.positions[i] + self.velocities[i] * dt
                 self.sim.set_agent_position(int(i), (float(self.positions[i, 0]), float(self.positions[i, 1])))
                 self.sim.set_agent_velocity(int(i), (float(self.velocities[i, 0]), float(self.velocities[i, 1])))
@@ -234,10 +233,9 @@ class OrcaSpace:
         ordinary obstacles, every UAV for the few large ones (edge walls)."""
         obstacles = self.world.obstacle_set
         br = obstacles.bound_radius
-        if not hasattr(self, "_large"):
-            cut = float(np.percentile(br, 95))
-            self._large = np.flatnonzero(br > cut)
-            self._reach = cut
+        if self._large is None:   # the few largest enclosing circles (once a flight)
+            self._reach = float(np.percentile(br, 95))
+            self._large = np.flatnonzero(br > self._reach)
         near = obstacles.bound_tree.query_ball_point(p, float(r.max()) + self._reach)
         ai = np.repeat(np.arange(len(p)), [len(n) for n in near])
         ki = np.array([k for n in near for k in n], dtype=int)
