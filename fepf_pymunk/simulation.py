@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.controllers.base import Controller, Observation
+from fepf_pymunk.controllers.base import RESPONSE_TIME_S, Controller, Observation
 from fepf_pymunk.disturbance import Air, Disturbance, Gust, Sensors, streams
 from fepf_pymunk.limits import Budget, check_budget
 from fepf_pymunk.physics import UAV_MASS_KG, AirSpace, Contact
@@ -297,9 +297,16 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
     shield = None   # the safety filter between the controller and the actuators (shield.py: `name+shield`)
     shield_params = getattr(controller, "shield", None)
     if shield_params is not None:
-        from fepf_pymunk.shield import Shield, disturbance_bound
+        from fepf_pymunk.shield import Shield, air_change_bound, disturbance_bound
         velocity_level = isinstance(controller, VelocityController)   # ORCA: its engine filters its velocities
-        shield = Shield(world, shield_params, disturbance_bound(weather, UAV_MASS_KG), velocity_level=velocity_level)
+        vmax = max((u.speed for u in world.uavs), default=0.0)
+        # a velocity-level engine takes the air as a velocity beta w = (k T / m) w: its push over a period is T / dt
+        # times the acceleration k w / m
+        scale = RESPONSE_TIME_S / dt if velocity_level else 1.0
+        shield = Shield(world, shield_params, scale * disturbance_bound(weather, UAV_MASS_KG),
+                        velocity_level=velocity_level,
+                        air_change=scale * air_change_bound(weather, UAV_MASS_KG, dt, vmax),
+                        sensing=(weather.sensing.position_noise, weather.sensing.delay_steps * dt * vmax))
         if velocity_level:
             air.shield = shield   # type: ignore[attr-defined]  # a velocity-level engine (OrcaSpace) filters
     shield_log = np.zeros((rows, n), dtype=bool) if shield is not None else None
@@ -329,17 +336,20 @@ def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
                 target_log[kept] = obs.goals
         if watched:
             watched = _watch_step(controller, obs, step, k, watch, decisions)
+        wind = None if wind_model is None else wind_model.velocity(before, slot_vel[s0], air.time)   # this period's
         t0 = clock()
         forces = np.asarray(controller(obs), dtype=float)
         t1 = clock()
         if shield is not None and not velocity_level:
-            forces = shield(obs, forces)
+            # the air's push as the UAV measures it: its airspeed against its ground velocity as seen
+            push = drag * (wind + (obs.velocities - slot_vel[s0])) / obs.masses[:, None] \
+                if wind is not None and shield.measures_air else None
+            forces = shield(obs, forces, push)
             t_shield += clock() - t1
             t1 = clock()
-        if wind_model is None:
+        if wind is None:
             air.step(forces, dt, free)
         else:
-            wind = wind_model.velocity(before, slot_vel[s0], air.time)
             air.step(forces, dt, free, wind, drag)
             if air_log is not None and kept >= 0:
                 air_log[kept] = wind

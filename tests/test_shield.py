@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.metrics import summarize
 from fepf_pymunk.shield import (MAX_CONSTRAINTS, POLYGON_SIDES, Shield, ShieldParams, Shielded, constraints_of,
-                                disturbance_bound, nearest_in, shield_step, step_barrier, workspace)
+                                air_change_bound, disturbance_bound, nearest_in, relaxed, shield_step, step_barrier, workspace)
 from fepf_pymunk.simulation import fly
 from fepf_pymunk.world import load_world
 
@@ -101,19 +101,21 @@ def _step(shield, pos, vel, radii, speeds, active, cmd, dt):
     n = len(pos)
     out, stats = np.empty_like(cmd), np.empty((n, 4))
     shield_step(pos, vel, radii, speeds, active, cmd, dt, *shield.arrays, out, stats, np.zeros(7),
-                np.zeros(n, dtype=np.int64), *workspace(n))
+                np.zeros(n, dtype=np.int64), *workspace(n), np.zeros((n, 2)))
     return out, stats
 
 
-def _constraints(shield, i, pos, vel, radii, speeds, active, dt):
-    """UAV i's half-planes looking at every other UAV: (g, b, first barrier, worst)."""
+def _constraints(shield, i, pos, vel, radii, speeds, active, dt, declared=None, fixed=None):
+    """UAV i's half-planes looking at every other UAV (those ``declared`` with their
+    accelerations ``fixed``): (g, b, first barrier, worst)."""
     cap = POLYGON_SIDES + 1 + MAX_CONSTRAINTS
     gx, gy, bb, hh, tg, st_i = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap), np.zeros(4)
     vector, discs, hulls, kind, bounds, oframe, ostart, oitems = shield.arrays
     n = len(pos)
     m, first, worst = constraints_of(i, pos, vel, radii, speeds, active, dt, vector, discs, hulls, kind, bounds,
                                      np.arange(n, dtype=np.int64), n, oframe, ostart, oitems, gx, gy, bb, hh, tg,
-                                     st_i)
+                                     st_i, np.zeros(n, dtype=np.int64) if declared is None else declared,
+                                     np.zeros((n, 2)) if fixed is None else fixed, np.zeros((n, 2)))
     return np.stack([gx[:m], gy[:m]], axis=1), bb[:m].copy(), first, worst
 
 
@@ -153,8 +155,17 @@ def test_each_filtered_command_solves_its_own_qp(seed, n, cooperative):
     pos = np.where(((pos > [3.5, 3.5]) & (pos < [8.5, 6.5])).all(axis=1)[:, None], pos + [0.0, 4.0], pos)
     active = np.ones(n, dtype=bool)
     out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
+    declared = np.zeros(n, dtype=np.int64)   # the first look: whose own problem has no solution
     for i in range(n):
         g, b, first, _ = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt)
+        if len(b) > first:
+            ref = reference_nearest(g, b, cmd[i])
+            declared[i] = ref is None or (g @ ref < b - 1e-6).any()
+    for i in range(n):   # the second: the others keep all of a pair's barrier against a declared UAV's command
+        if declared[i]:
+            assert stats[i, 2] == 1, "no safe command: counted as infeasible"
+            continue
+        g, b, first, _ = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt, declared, out)
         if len(b) == first:
             assert np.array_equal(out[i], cmd[i]) and stats[i, 0] == 0
             continue
@@ -232,6 +243,43 @@ def test_direct_with_the_filter_flies_head_on_and_crossing_without_contact(world
     assert bare["contacts"] > 0   # the world is a test: without the filter, direct touches
 
 
+@settings(max_examples=200, deadline=None)
+@given(half_planes, st.tuples(st.floats(-40, 40), st.floats(-40, 40)))
+def test_the_fallback_breaks_no_barrier_by_more_than_it_must(planes, command):
+    """Barriers that no command within the thrust meets together: the relaxed answer's
+    largest shortfall is the least any command in the thrust polygon allows (scipy's LP,
+    HiGHS, as the reference), and it keeps the polygon."""
+    from scipy.optimize import linprog
+    thrust = ShieldParams().thrust
+    poly = -np.array([[math.cos(2 * math.pi * k / POLYGON_SIDES), math.sin(2 * math.pi * k / POLYGON_SIDES)]
+                      for k in range(POLYGON_SIDES)])
+    g = np.concatenate([poly, np.array([[math.cos(t), math.sin(t)] for t, _ in planes])])
+    b = np.concatenate([np.full(POLYGON_SIDES, -thrust), np.array([v for _, v in planes]) * 3.0])
+    first = POLYGON_SIDES
+    # the least s: min s over (a, s) with g_k . a >= b_k (limits) and g_k . a + s >= b_k (barriers), s >= 0
+    rows = np.concatenate([np.concatenate([-g, np.zeros((len(g), 1))], axis=1)], axis=0)
+    rows[first:, 2] = -1.0
+    lp = linprog([0.0, 0.0, 1.0], A_ub=rows, b_ub=-b, bounds=[(None, None), (None, None), (0, None)], method="highs")
+    assert lp.status == 0
+    a = np.array(relaxed(np.ascontiguousarray(g[:, 0]), np.ascontiguousarray(g[:, 1]), b.copy(), np.empty(len(b)),
+                         len(b), first, float(command[0]), float(command[1]), thrust, np.empty(2)))
+    assert (g[:first] @ a >= b[:first] - 1e-6 * thrust).all()
+    shortfall = max(0.0, float((b[first:] - g[first:] @ a).max()))
+    assert shortfall <= lp.x[2] + 1e-6 * (1.0 + np.abs(b).max())
+
+
+def test_a_uav_squeezed_against_a_wall_is_not_run_into():
+    """A paper-protocol case (seed 1, 12 UAVs) where `direct` squeezes UAV4 between a
+    building and UAV7: UAV4's own problem has no solution, so UAV7 keeps all of their
+    barrier against UAV4's command (the second look), and UAV4 breaks its barriers by the
+    least it can (the relaxed fallback). Measured: with full braking and the first look
+    only, UAV4 touched both; with the second look and full braking, the building."""
+    from fepf_pymunk.generator import generate
+    world = generate(12, 1_012_000, 6, name="uav12-case000")
+    s = summarize(fly(world, make_controller("direct+shield", world), seed=1))
+    assert s["shield_infeasible"] > 0 and s["contacts"] == 0
+
+
 def test_direct_with_the_filter_keeps_off_a_wall_it_is_pushed_into():
     """`direct` presses UAVs into the U building (their goals are behind it): without the
     filter they touch it, with it they never do."""
@@ -262,7 +310,9 @@ def test_a_wrapped_controller_answers_as_itself():
 
 @pytest.mark.parametrize("field,value", [("safety_gap", -1.0), ("decay", 0.0), ("decay", 1.5),
                                          ("braking_fraction", 0.0), ("max_accel", float("nan")),
-                                         ("cooperative", 1)])
+                                         ("cooperative", 1), ("air", "guessed"), ("fallback", "pray"),
+                                         ("braking_floor", 0.0), ("braking_floor", 0.9),
+                                         ("position_sigmas", -1.0), ("air_change", float("inf"))])
 def test_impossible_parameters_are_refused(field, value):
     with pytest.raises(ValueError, match=field if field != "max_accel" else "max_accel"):
         ShieldParams(**{field: value})
@@ -275,6 +325,89 @@ def test_the_disturbance_bound_is_the_drag_of_the_strongest_air():
     assert 0 < bounds[0] < bounds[1] < bounds[2]
     wind = LEVELS["moderate"].wind
     assert bounds[1] >= wind.drag * math.hypot(*wind.velocity) / 1.5
+
+
+def test_the_air_change_bound_counts_what_changes_in_a_period():
+    """Calm air and a steady wind change nothing; turbulence and gusts do, more the stronger
+    the level, and far less than the air's worst push (what the measured air saves)."""
+    from fepf_pymunk.disturbance import Disturbance, Wind
+    from fepf_pymunk.robustness import LEVELS
+    assert air_change_bound(LEVELS["calm"], 1.0, 0.05, 10.0) == 0.0
+    assert air_change_bound(Disturbance(Wind(velocity=(9.0, 0.0))), 1.0, 0.05, 10.0) == 0.0
+    changes = [air_change_bound(LEVELS[lv], 1.0, 0.05, 10.0) for lv in ("light", "moderate", "severe", "extreme")]
+    assert 0 < changes[0] < changes[1] < changes[2] < changes[3]
+    for lv, c in zip(("light", "moderate", "severe", "extreme"), changes):
+        assert c < 0.2 * disturbance_bound(LEVELS[lv], 1.0)
+    assert air_change_bound(LEVELS["severe"], 1.0, 0.1, 10.0) > changes[2]   # a longer period, more change
+
+
+def test_a_measured_push_toward_an_obstacle_asks_that_much_more():
+    """Each barrier's right-hand side grows by the push measured against its normal (and
+    the pair rows by the UAV's own push only)."""
+    world = load_world(ROOT / "worlds" / "head-on.toml")
+    shield = Shield(world, ShieldParams())
+    n = len(world.uavs)
+    pos = np.array([[50.0, 50.0], [51.3, 50.0]])[:n] if n == 2 else None
+    assert pos is not None
+    vel, radii, speeds = np.array([[3.0, 0.0], [-3.0, 0.0]]), np.full(2, 0.5), np.full(2, 7.0)
+    active = np.ones(2, dtype=bool)
+    cap = POLYGON_SIDES + 1 + MAX_CONSTRAINTS
+    vector, discs, hulls, kind, bounds, oframe, ostart, oitems = shield.arrays
+
+    def rows(push):
+        gx, gy, bb, hh, tg = (np.empty(cap) for _ in range(5))
+        m, first, _ = constraints_of(0, pos, vel, radii, speeds, active, world.dt, vector, discs, hulls, kind, bounds,
+                                     np.arange(2, dtype=np.int64), 2, oframe, ostart, oitems, gx, gy, bb, hh, tg,
+                                     np.zeros(4), np.zeros(2, dtype=np.int64), np.zeros((2, 2)), push)
+        return gx[first:m].copy(), gy[first:m].copy(), bb[first:m].copy()
+    gx, gy, b0 = rows(np.zeros((2, 2)))
+    assert len(b0) == 1 and gx[0] < 0   # UAV 0's barrier with UAV 1, its normal pointing away from it
+    push = np.array([[4.0, 1.0], [-30.0, 0.0]])   # UAV 0 pushed toward UAV 1; UAV 1's push is not UAV 0's to count
+    _, _, b1 = rows(push)
+    assert b1[0] == pytest.approx(b0[0] - (gx[0] * 4.0 + gy[0] * 1.0))
+
+
+def test_a_strong_tailwind_does_not_carry_direct_into_a_wall(tmp_path):
+    """`direct` toward a goal behind a wall, in a steady 34 m/s wind along its way: the air
+    pushes it at 17 m/s^2 into the wall, within the 19.6 m/s^2 thrust. The filter measures
+    that push and brakes against it (not counting it, it touched: checked by hand)."""
+    from conftest import world_text
+    from fepf_pymunk.disturbance import Disturbance, Wind
+    path = tmp_path / "w.toml"
+    path.write_text(world_text("""
+        [[uav]]
+        start = [40.0, 150.0]
+        goal = [260.0, 150.0]
+        radius = 0.5
+        speed = 7.0
+        """, """
+        [[obstacle]]
+        name = "wall"
+        polygon = [[150.0, 100.0], [155.0, 100.0], [155.0, 200.0], [150.0, 200.0]]
+        """, max_time=40.0))
+    world = load_world(path)
+    air = Disturbance(Wind(velocity=(34.0, 0.0)))
+    assert summarize(fly(world, make_controller("direct", world), disturbance=air))["contacts"] > 0
+    s = summarize(fly(world, make_controller("direct+shield", world), disturbance=air))
+    assert s["contacts"] == 0 and s["shield_interventions"] > 0
+
+
+def test_sensing_noise_widens_every_gap_by_the_seen_error():
+    """With a seen error e the pair's barrier is the one of a gap 2 e narrower (both
+    positions may be off), an obstacle's of a gap e narrower; the error counts the delay."""
+    world = load_world(ROOT / "worlds" / "head-on.toml")
+    plain = Shield(world, ShieldParams())
+    noisy = Shield(world, ShieldParams(), sensing=(0.2, 0.1))
+    e = ShieldParams().position_sigmas * 0.2 + 0.1
+    assert noisy.params.seen_error == pytest.approx(e) and noisy._vector[9] == pytest.approx(e)
+    vel, radii, speeds, active = np.array([[3.0, 0.0], [-3.0, 0.0]]), np.full(2, 0.5), np.full(2, 7.0), \
+        np.ones(2, dtype=bool)
+    wide = np.array([[50.0, 50.0], [52.0 + 2 * e, 50.0]])
+    narrow = np.array([[50.0, 50.0], [52.0, 50.0]])
+    _, b_noisy, f1, _ = _constraints(noisy, 0, wide, vel, radii, speeds, active, world.dt)
+    _, b_plain, f2, _ = _constraints(plain, 0, narrow, vel, radii, speeds, active, world.dt)
+    assert b_noisy[f1:] == pytest.approx(b_plain[f2:], rel=1e-9)
+    assert noisy._vector[5] > plain._vector[5]   # and binds from farther away
 
 
 def test_the_air_makes_the_filter_ask_more():
@@ -297,16 +430,34 @@ def test_the_grid_finds_every_pair_that_can_bind(tmp_path):
     cmd = rng.normal(0, 8, (n, 2))
     active = rng.random(n) > 0.1
     out, stats = _step(shield, pos, vel, radii, speeds, active, cmd, world.dt)
-    changed = 0
-    for i in np.flatnonzero(active):
-        g, b, first, worst = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt)
-        want = cmd[i].copy()
+    thrust = shield.params.thrust
+
+    def answer(i, declared=None, fixed=None):
+        g, b, first, worst = _constraints(shield, i, pos, vel, radii, speeds, active, world.dt, declared, fixed)
+        want, ok = cmd[i].copy(), True
         if len(b) > first:
             ok, res = _solve(g, b, cmd[i])
-            want = res if ok else shield.params.thrust * g[worst]
+            if not ok:   # the least relaxation (the default fallback)
+                res = np.array(relaxed(np.ascontiguousarray(g[:, 0]), np.ascontiguousarray(g[:, 1]), b.copy(),
+                                       np.empty(len(b)), len(b), first, float(cmd[i, 0]), float(cmd[i, 1]), thrust,
+                                       np.empty(2)))
+            want = res
         if np.hypot(*(want - cmd[i])) <= 1e-9 * (1 + np.hypot(*cmd[i])):
             want = cmd[i]
-        assert np.array_equal(out[i], want), i
+        return want, ok
+
+    first_look = {i: answer(i) for i in np.flatnonzero(active)}
+    declared = np.zeros(n, dtype=np.int64)
+    for i, (_, ok) in first_look.items():
+        declared[i] = not ok
+    assert declared.any(), "the second look is exercised"
+    fixed = cmd.copy()
+    for i in np.flatnonzero(declared):
+        fixed[i] = first_look[i][0]
+    changed = 0
+    for i in np.flatnonzero(active):
+        want = first_look[i][0] if declared[i] else answer(i, declared, fixed)[0]
+        assert np.array_equal(out[i], want), (i, declared[i], stats[i], first_look[i])
         changed += int(stats[i, 0])
     assert changed > 10 and np.array_equal(out[~active], cmd[~active])
 

@@ -187,7 +187,8 @@ class OrcaSpace:
         for i in np.flatnonzero(self.active):
             self.velocities[i] = self.sim.get_agent_velocity(int(i)).to_tuple()
         if shield is not None:   # the safety filter on ORCA's new velocities (shield.py), from where each UAV is now
-            self.velocities[:] = shield.velocities(self.positions, before, self.velocities, self.active, dt)
+            push = beta * wind / dt if wind is not None and shield.measures_air else None   # the air's share
+            self.velocities[:] = shield.velocities(self.positions, before, self.velocities, self.active, dt, push)
         for i in np.flatnonzero(self.active):
             if wind is None and shield is not None and shield.changed[i]:   # ORCA moved it at its own velocity
                 self.positions[i] = self.positions[i] + self.velocities[i] * dt
