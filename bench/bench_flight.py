@@ -18,7 +18,7 @@ Worlds: `generate --uavs N --seed 1` at the paper's density (14 UAVs and 6 obsta
 - The bare-pymunk floor: every UAV a body in one pymunk space with the obstacles, the
   same substeps, forces set before every substep, no Python callback, no controller, no
   bookkeeping: what stepping every body in pymunk costs. The flight loop steps in pymunk
-  only the UAVs within contact reach of something (fepf_pymunk/physics.py), so it can
+  only the UAVs within contact reach of something (fepf_pymunk/simulation/physics.py), so it can
   beat this floor; the ratio shows by how much.
 
 The largest size also runs the FEPF flight in a fresh process and prints its peak
@@ -59,7 +59,7 @@ def make_worlds(sizes, folder: Path) -> dict[int, Path]:
 
 def fepf_flight(world) -> tuple[float, float, object]:
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.simulation import fly
+    from fepf_pymunk.simulation.flight import fly
     t0 = time.perf_counter()
     flight = fly(world, make_controller("fepf", world))
     wall = time.perf_counter() - t0
@@ -111,8 +111,8 @@ def peak_memory(path: Path) -> tuple[float, float, int]:
     code = textwrap.dedent(f"""
         import resource, time
         from fepf_pymunk.controllers import make_controller
-        from fepf_pymunk.simulation import fly
-        from fepf_pymunk.world import load_world
+        from fepf_pymunk.simulation.flight import fly
+        from fepf_pymunk.world.spec import load_world
         world = load_world({str(path)!r})
         t0 = time.perf_counter()
         flight = fly(world, make_controller("fepf", world))
@@ -129,7 +129,7 @@ def main() -> None:
     args = ap.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
 
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     with tempfile.TemporaryDirectory() as tmp:
         paths = make_worlds(sizes, Path(tmp))
         print(f"{'figure':<44} {'value':>12} {'unit':<10} {'reference':<28} {'ref value':>12}")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from fepf_pymunk.controllers.kernel import infer_many, pack_fuzzy
-from fepf_pymunk.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
+from fepf_pymunk.fuzzy.genome import DEFAULT_GENOME, attractive_fis, repulsive_fis
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from oracle import skfuzzy_simulation  # noqa: E402  (tests/oracle.py: scikit-fuzzy, the test oracle)

@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import bare_pymunk, random_world, row  # noqa: E402
 
 from fepf_pymunk.controllers import make_controller  # noqa: E402
-from fepf_pymunk.simulation import fly  # noqa: E402
+from fepf_pymunk.simulation.flight import fly  # noqa: E402
 
 STEPS = 400  # control steps per measurement (20 s of flight at dt = 0.05 s)
 

@@ -33,10 +33,10 @@ SHARE_TARGET = 0.25
 
 
 def route_share(files: list[Path]) -> list[tuple[str, float, float]]:
-    from fepf_pymunk import routes
+    from fepf_pymunk.simulation import routes
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import load_world
     out = []
     for f in files:
         world = load_world(f)
@@ -51,8 +51,8 @@ def route_share(files: list[Path]) -> list[tuple[str, float, float]]:
 BUILD = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, {root!r})
-    from fepf_pymunk.clutter import Layout, generate_layout
-    from fepf_pymunk.routes import RouteFollower, route_plan
+    from fepf_pymunk.world.layouts import Layout, generate_layout
+    from fepf_pymunk.simulation.routes import RouteFollower, route_plan
     world, _ = generate_layout(Layout({kind!r}, {side}, {side}, density={density}, uavs={uavs}), 7)
     small, _ = generate_layout(Layout({kind!r}, 12, 12, density={density}, uavs=2), 1)
     RouteFollower(route_plan(small, 2.0), small.dt)   # loads the compiled functions (numba's cache)
@@ -72,8 +72,8 @@ def build_time(kind: str, side: int, density: float, uavs: int) -> tuple[float, 
 
 def orca_against_fepf(files: list[Path]) -> list[tuple[str, float, float]]:
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import load_world
     out = []
     for f in files:
         world = load_world(f)
@@ -100,7 +100,7 @@ def grid_search_routes(world, delta: float, cell: float):
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    from fepf_pymunk.routes import route_plan
+    from fepf_pymunk.simulation.routes import route_plan
     t0 = time.perf_counter()
     w, h = world.size
     nx, ny = int(math.ceil(w / cell)), int(math.ceil(h / cell))
@@ -164,8 +164,8 @@ def grid_search_routes(world, delta: float, cell: float):
 def compare_with_grid(files: list[Path]) -> None:
     import numpy as np
 
-    from fepf_pymunk import routes
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.simulation import routes
+    from fepf_pymunk.world.spec import load_world
     print("0. the visibility graph against an 8-connected grid search (half-metre and one-metre cells), level 0")
     for f in files:
         world = load_world(f)

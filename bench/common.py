@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fepf_pymunk.world import Circle, Polygon, UavSpec, WorldSpec
+from fepf_pymunk.world.spec import Circle, Polygon, UavSpec, WorldSpec
 
 
 def random_world(n_uavs: int, n_obstacles: int = 10, seed: int = 0, size: float = 300.0,
@@ -47,7 +47,7 @@ def bare_pymunk(world: WorldSpec, steps: int) -> float:
 
     import pymunk.batch as batch
 
-    from fepf_pymunk.physics import AirSpace
+    from fepf_pymunk.simulation.physics import AirSpace
     air = AirSpace(world)
     heading = np.array([u.goal for u in world.uavs]) - air.positions
     heading /= np.hypot(heading[:, 0], heading[:, 1])[:, None]

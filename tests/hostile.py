@@ -518,8 +518,8 @@ def warm() -> None:
     import fepf_pymunk.cli  # noqa: F401
     import tuning.ga  # noqa: F401
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import parse_world
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import parse_world
     world = parse_world(tomllib.loads(to_toml(THREE_SHAPES)), "<warm>")
     for name in ("epf", "fepf", "apf", "orca"):
         fly(world, make_controller(name, world), max_time=1.0)

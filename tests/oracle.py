@@ -9,7 +9,7 @@ import numpy as np
 import skfuzzy
 from skfuzzy import control as ctrl
 
-from fepf_pymunk.fuzzy import MamdaniFIS, Partition
+from fepf_pymunk.fuzzy.engine import MamdaniFIS, Partition
 
 
 def _universe(p: Partition, n: int, extra=()) -> np.ndarray:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fepf_pymunk.geometry import segment_distance
+from reference import segment_distance
 
 
 def hull_surface(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -86,7 +86,7 @@ def test_workers_die_with_their_parent(tmp_path):
     script.write_text(
         "import os, sys, time\n"
         f"sys.path.insert(0, {str(ROOT)!r})\n"
-        "from fepf_pymunk.executors import ProcessMap\n"
+        "from fepf_pymunk.util.executors import ProcessMap\n"
         "from tests_helpers_pid import pid\n"
         "m = ProcessMap(2)\n"
         "print(' '.join(sorted(set(str(p) for p in m(pid, range(8))))), flush=True)\n"
@@ -115,7 +115,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_a_stale_temporary_is_removed_by_the_next_write(tmp_path):
-    from fepf_pymunk import atomic
+    from fepf_pymunk.util import atomic
     stale = tmp_path / ".flight.abc123.tmp.mp4"
     stale.write_bytes(b"half")
     atomic.write_bytes(tmp_path / "flight.mp4", b"whole")

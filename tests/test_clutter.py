@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from fepf_pymunk.clutter import LAYOUTS, Layout, generate_layout
+from fepf_pymunk.world.layouts import LAYOUTS, Layout, generate_layout
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.controllers.blocking import blocking_pairs, closes_passage
-from fepf_pymunk.errors import InputError
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import Wall, load_world, parse_world
-from fepf_pymunk.worldfile import format_world
+from fepf_pymunk.util.errors import InputError
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import Wall, load_world, parse_world
+from fepf_pymunk.world.writing import format_world
 
 
 @pytest.mark.parametrize("kind", LAYOUTS)
@@ -34,7 +34,7 @@ def test_every_layout_is_seeded_valid_and_byte_reproducible(kind):
 
 
 def test_density_means_more_clutter():
-    from fepf_pymunk.geometry import signed_area
+    from fepf_pymunk.world.geometry import signed_area
 
     def blocked_area(d):
         world, _ = generate_layout(Layout("cells", 30, 30, density=d, uavs=4), 1)
@@ -169,7 +169,7 @@ def test_a_uav_whose_line_to_its_goal_meets_an_ellipse_does_not_use_it():
     fepf = make_controller("fepf1", world)
     pair = next(p for p in fepf.blocking if {world.steering_set.names[p.first], world.steering_set.names[p.second]}
                 == {"post", "far"})
-    from fepf_pymunk.step import Fleet
+    from fepf_pymunk.simulation.step import Fleet
     obs = Fleet.of(world, 1.0).observe(0.0, np.array([[45.0, 28.5]]), np.zeros((1, 2)), np.array([True]))
     toward = obs._replace(goals=np.array([[55.0, 28.5]]))   # the line crosses between post and far
     away = obs._replace(goals=np.array([[30.0, 28.5]]))

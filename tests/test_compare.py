@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from fepf_pymunk.compare import case_path, read_rows, run_compare
-from fepf_pymunk.executors import SerialMap
+from fepf_pymunk.evaluation.compare import case_path, read_rows, run_compare
+from fepf_pymunk.util.executors import SerialMap
 
 CONTROLLERS = ["epf", "fepf-handset", "orca"]
 
@@ -50,7 +50,7 @@ def test_resume_flies_only_what_is_missing(comparison):
 
 def test_report_ratios_are_those_of_the_csv(comparison, tmp_path):
     out, rows, _, _ = comparison
-    from fepf_pymunk.report import write_report
+    from fepf_pymunk.evaluation.report import write_report
     text = write_report(rows, CONTROLLERS, out)
     for c in ("fepf-handset", "orca"):
         for n in (4, 6):

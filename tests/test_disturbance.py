@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 from conftest import WORLDS, run_cli, world_text
+from reference import gust_velocity, peak_time
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.disturbance import (Air, Disturbance, Gust, Sensing, Sensors, Turbulence, Wind, streams)
-from fepf_pymunk.errors import InputError
-from fepf_pymunk.physics import UAV_MASS_KG
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.world.air import Disturbance, Gust, RandomGusts, Sensing, Turbulence, Wind
+from fepf_pymunk.simulation.air import Air, Sensors, streams
+from fepf_pymunk.util.errors import InputError
+from fepf_pymunk.world.limits import UAV_MASS_KG
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 ONE_UAV = """
 [[uav]]
@@ -82,10 +84,10 @@ def test_a_gusts_peak_arrives_when_and_where_configured():
     air = Air(Wind(gusts=(gust,)), (300.0, 300.0), 0.05, 1, np.random.default_rng(0), 100.0)
     point = np.array([[120.0, 90.0]])
     times = np.arange(0.0, 30.0, 0.01)
-    v = np.array([air.gust_velocity(point, t)[0] for t in times])
+    v = np.array([gust_velocity(air, point, t)[0] for t in times])
     assert np.allclose(v[:, 0], 0.0) and v[:, 1].max() == pytest.approx(6.0, abs=1e-3)
     t_peak = times[np.argmax(v[:, 1])]
-    assert t_peak == pytest.approx(gust.peak_time(point[0], (300.0, 300.0)), abs=0.011)
+    assert t_peak == pytest.approx(peak_time(gust, point[0], (300.0, 300.0)), abs=0.011)
     assert t_peak == pytest.approx(5.0 + (90.0 + 20.0) / 10.0, abs=0.011)   # the front entered at y = 0
     assert (v[times < 5.0 + 9.0, 1] == 0).all() and (v[times > 5.0 + 13.0, 1] == 0).all()  # 4 s long there
 
@@ -93,7 +95,7 @@ def test_a_gusts_peak_arrives_when_and_where_configured():
 def test_noisy_observations_have_the_configured_spread_and_delay():
     world = load_world(WORLDS / "training.toml")
     sensors = Sensors(Sensing(position_noise=0.3, velocity_noise=0.2, delay_steps=3), np.random.default_rng(1))
-    from fepf_pymunk.step import Fleet
+    from fepf_pymunk.simulation.step import Fleet
     fleet = Fleet.of(world, UAV_MASS_KG)
     truth, errors_p, errors_v = [], [], []
     rng = np.random.default_rng(2)
@@ -112,7 +114,7 @@ def test_the_same_seed_gives_the_same_disturbed_flight():
     world = load_world(WORLDS / "training.toml")
     d = Disturbance(Wind(velocity=(2.0, 1.0), turbulence=Turbulence.named("moderate")),
                     Sensing(position_noise=0.3, velocity_noise=0.2))
-    d = replace(d, wind=replace(d.wind, random_gusts=__import__("fepf_pymunk.disturbance").disturbance.RandomGusts(
+    d = replace(d, wind=replace(d.wind, random_gusts=RandomGusts(
         0.05, 8.0, 60.0)))
     a = fly(world, make_controller("fepf2", world), seed=5, disturbance=d)
     b = fly(world, make_controller("fepf2", world), seed=5, disturbance=d)
@@ -127,7 +129,7 @@ def test_uavs_beyond_the_sensing_range_are_not_seen():
     neighbour's push only while it is within range."""
     world = load_world(WORLDS / "head-on.toml")
     controller = make_controller("fepf1", world)
-    from fepf_pymunk.step import Fleet
+    from fepf_pymunk.simulation.step import Fleet
     fleet = Fleet.of(world, UAV_MASS_KG)
     n = len(world.uavs)
     pos = np.array([[140.0, 150.0], [150.0, 150.0]])[:n]
@@ -183,7 +185,7 @@ def test_command_line_overrides(tmp_path):
 
 
 def test_disturbance_sections_round_trip_through_the_world_writer(write_world):
-    from fepf_pymunk.worldfile import format_world
+    from fepf_pymunk.world.writing import format_world
     text = world_text(ONE_UAV) + """
 [wind]
 velocity = [4.0, -1.5]
@@ -249,8 +251,7 @@ def test_the_autopilot_cancels_still_air_drag():
 def test_a_flights_length_never_moves_its_turbulence():
     """Random gusts draw from their own stream: the same seed gives the same turbulence
     whatever max_time (and so however many gusts) the flight allows."""
-    wind = Wind(turbulence=Turbulence.named("moderate"), random_gusts=__import__(
-        "fepf_pymunk.disturbance").disturbance.RandomGusts(0.2, 5.0, 50.0))
+    wind = Wind(turbulence=Turbulence.named("moderate"), random_gusts=RandomGusts(0.2, 5.0, 50.0))
     seqs = []
     for max_time in (100.0, 300.0):
         g, t, _ = streams(9)

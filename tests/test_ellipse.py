@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fepf_pymunk.ellipse import Ellipse, fit_ellipse
+from fepf_pymunk.controllers.ellipse import Ellipse, fit_ellipse
 
 
 @pytest.mark.parametrize("center,a,b,angle", [((0, 0), 5, 2, 0.0), ((120, -40), 30, 8, 1.1),
@@ -57,7 +57,7 @@ def test_nearest_point_matches_dense_sampling():
 
 def test_nearest_at_on_a_circle_by_hand():
     """With equal semi-axes the ellipse is a circle: distance |p - c| - r along the ray."""
-    from fepf_pymunk.ellipse import nearest_at
+    from fepf_pymunk.controllers.ellipse import nearest_at
     d, x, y = nearest_at(4.0 + 3.0, -1.0 + 4.0, 4.0, -1.0, 2.0, 2.0, math.cos(0.7), math.sin(0.7))
     assert (d, x, y) == pytest.approx((3.0, 4.0 + 1.2, -1.0 + 1.6), abs=1e-12)
     d, x, y = nearest_at(4.5, -1.0, 4.0, -1.0, 2.0, 2.0, 1.0, 0.0)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fepf_pymunk.fuzzy import MamdaniFIS, Partition, centroid
-from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
+from fepf_pymunk.fuzzy.engine import MamdaniFIS, Partition, centroid
+from fepf_pymunk.fuzzy.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
 
 pytest.importorskip("skfuzzy")
 from oracle import skfuzzy_outputs  # noqa: E402  (tests/oracle.py: scikit-fuzzy, a test extra)
@@ -72,7 +72,7 @@ def test_rule_table_drives_the_output():
 
 # ---- each compiled formula against values worked out by hand from its definition
 def test_memberships_at_by_hand():
-    from fepf_pymunk.fuzzy import memberships_at
+    from fepf_pymunk.fuzzy.engine import memberships_at
     p = Partition("X", ("L", "M", "H"), 0.0, 2.0, 5.0, 9.0, 20.0, low_top=1.0)  # term 0 rises 0 -> 1 on [0, 1]
     assert memberships_at(0.5, p.packed) == (0.5, 0.0, 0.0)       # on term 0's rising edge
     assert memberships_at(4.25, p.packed) == (0.25, 0.75, 0.0)    # (5 - 4.25) / 3 and (4.25 - 2) / 3
@@ -82,7 +82,7 @@ def test_memberships_at_by_hand():
 
 
 def test_cut_levels_at_is_min_then_max():
-    from fepf_pymunk.fuzzy import cut_levels_at
+    from fepf_pymunk.fuzzy.engine import cut_levels_at
     rules = np.array([0, 1, 2, 1, 1, 2, 2, 2, 2], dtype=float)  # rules[3 i + j]
     # a = (0.2, 0.8, 0), b = (0, 0.6, 0.4): rule (0, 1) -> 1 fires 0.2, (1, 1) -> 1 0.6, (1, 2) -> 2 0.4
     assert cut_levels_at(0.2, 0.8, 0.0, 0.0, 0.6, 0.4, rules) == (0.0, 0.6, 0.4)
@@ -95,7 +95,7 @@ def _dense_centroid(out: Partition, levels, n=2_000_001):
 
 
 def test_centroid_at_by_hand_and_against_dense_integration():
-    from fepf_pymunk.fuzzy import centroid_at
+    from fepf_pymunk.fuzzy.engine import centroid_at
     out = Partition("o", ("s", "m", "l"), 0.0, 1.0, 2.0, 4.0, 6.0)
     # term 0 alone at level 1/2: the trapezoid [0, 0] -> [1.5, 2] of height 1/2: the rectangle
     # [0, 1.5] (area 0.75, centre 0.75) plus the right triangle [1.5, 2] (area 0.125, centre a
@@ -108,7 +108,7 @@ def test_centroid_at_by_hand_and_against_dense_integration():
 
 
 def test_infer_at_composes_the_three():
-    from fepf_pymunk.fuzzy import centroid_at, cut_levels_at, infer_at, memberships_at
+    from fepf_pymunk.fuzzy.engine import centroid_at, cut_levels_at, infer_at, memberships_at
     rng = np.random.default_rng(3)
     fis = repulsive_fis(random_genome(rng))
     a, b = fis.inputs

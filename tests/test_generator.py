@@ -6,7 +6,7 @@ import numpy as np
 
 from conftest import run_cli
 from fepf_pymunk.controllers.blocking import hull_gap
-from fepf_pymunk.generator import GeneratorSettings, generate
+from fepf_pymunk.world.generator import GeneratorSettings, generate
 
 
 def test_same_seed_same_bytes_other_seed_other_world(tmp_path):
@@ -76,7 +76,7 @@ def test_paper_density_grows_the_region_with_sqrt_n():
     assert GeneratorSettings.paper_density(14) == GeneratorSettings() == GeneratorSettings.paper_density(4)
     s = GeneratorSettings.paper_density(56)  # four times the UAVs: twice the side
     assert s.size == 600.0 and s.band == 40.0 and s.max_time == 300.0 and s.min_spacing == 12.0
-    from fepf_pymunk.generator import paper_obstacles
+    from fepf_pymunk.world.generator import paper_obstacles
     assert paper_obstacles(4) == paper_obstacles(14) == 6 and paper_obstacles(1000) == 429
 
 
@@ -84,7 +84,7 @@ def test_thousand_uavs_at_the_papers_density_is_valid_and_deterministic(tmp_path
     """The command line's 1,000-UAV world: loads, keeps the protocol's spacings, and the
     same seed gives the same bytes (the fast neighbour checks decide exactly as the
     all-pairs ones did: the 14-UAV files above are unchanged)."""
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     for path in (a, b):
         proc = run_cli("generate", "--uavs", "1000", "--seed", "3", "-o", path)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from fepf_pymunk.genome import (DEFAULT_GENOME, IS_INTEGER, LOWER, UPPER, GenomeError, attractive_fis,
-                                check_genome, clip_to_bounds, influence_range, repulsive_fis)
+from fepf_pymunk.fuzzy.genome import (DEFAULT_GENOME, IS_INTEGER, LOWER, UPPER, GenomeError, attractive_fis,
+                                check_genome, influence_range, repulsive_fis)
 
 
 def corners_of(fis):
@@ -78,15 +78,8 @@ def test_check_genome_names_the_gene(index, value, message):
     assert str(err.value) == message and err.value.index == index
 
 
-def test_clip_to_bounds():
-    g = clip_to_bounds(UPPER + 5)
-    assert (g == UPPER).all()
-    g = clip_to_bounds(np.full(25, 2.4))
-    assert (g[IS_INTEGER] == 2).all()
-
-
 def _table_ii(g):
-    from fepf_pymunk.genome import TABLE_II
+    from fepf_pymunk.fuzzy.genome import TABLE_II
     return np.array([[g[TABLE_II[i][j] - 1] for j in range(3)] for i in range(2)] + [[1, 1, 1]])
 
 
@@ -96,7 +89,7 @@ def _monotone(table):
 
 
 def test_monotone_repair_is_the_smallest_monotone_table_at_least_as_strong():
-    from fepf_pymunk.genome import is_monotone, monotone_repulsion
+    from fepf_pymunk.fuzzy.genome import is_monotone, monotone_repulsion
     rng = np.random.default_rng(13)
     for _ in range(500):
         g = LOWER + (UPPER - LOWER) * rng.uniform(size=25)
@@ -120,7 +113,7 @@ def test_monotone_repair_is_the_smallest_monotone_table_at_least_as_strong():
 
 def test_monotonicity_holds_after_crossover_and_mutation():
     """The GA's operators keep a monotone design's genomes monotone (repair after each)."""
-    from fepf_pymunk.genome import DESIGNS, is_monotone
+    from fepf_pymunk.fuzzy.genome import DESIGNS, is_monotone
     from tuning.ga import GASettings, next_generation, random_genome, repair_for
     rng = np.random.default_rng(2)
     repair = repair_for(DESIGNS["safe"])
@@ -136,7 +129,7 @@ def test_monotonicity_holds_after_crossover_and_mutation():
 
 
 def test_design_scales_the_push_and_is_checked():
-    from fepf_pymunk.genome import DESIGNS, Design
+    from fepf_pymunk.fuzzy.genome import DESIGNS, Design
     paper, safe = repulsive_fis(DEFAULT_GENOME), repulsive_fis(DEFAULT_GENOME, DESIGNS["safe"].repulsive_max)
     assert paper.output.hi == 1.5 and safe.output.hi == 4.0
     # the strongest push grows with the universe: dead ahead and close

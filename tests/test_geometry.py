@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+from reference import self_intersection_all_pairs
 
-from fepf_pymunk.geometry import (PolygonBatch, convex_hull, self_intersection, signed_area,
+from fepf_pymunk.world.geometry import (PolygonBatch, convex_hull, self_intersection, signed_area,
                                   triangulate)
 
 U_SHAPE = np.array([[0, 0], [30, 0], [30, 30], [22, 30], [22, 8], [8, 8], [8, 30], [0, 30]], float)
@@ -55,7 +56,7 @@ def test_batched_distance_matches_brute_force():
 def test_self_intersection_is_the_all_pairs_loop():
     """The grid check finds what the double loop found (the same first pair), also when
     its candidate pairs are tested a few at a time."""
-    import fepf_pymunk.geometry as g
+    import fepf_pymunk.world.geometry as g
     rng = np.random.default_rng(5)
     polys = [rng.integers(0, 4, (int(rng.integers(4, 12)), 2)).astype(float) for _ in range(300)]
     polys += [rng.random((int(rng.integers(4, 30)), 2)) * 10 for _ in range(300)]
@@ -67,7 +68,7 @@ def test_self_intersection_is_the_all_pairs_loop():
         g_chunk, g._PAIRS_AT_ONCE = g._PAIRS_AT_ONCE, chunk
         try:
             for p in polys:
-                expect = g.self_intersection_all_pairs(p)
+                expect = self_intersection_all_pairs(p)
                 assert g.self_intersection(p) == expect
                 found += expect is not None
         finally:
@@ -86,7 +87,7 @@ def test_a_big_simple_polygon_is_simple():
 
 
 def test_disc_surface_at_by_hand():
-    from fepf_pymunk.geometry import disc_surface_at
+    from fepf_pymunk.world.geometry import disc_surface_at
     assert disc_surface_at(13.0, 14.0, 10.0, 10.0, 2.0) == (3.0, 10.0 + 2.0 * 0.6, 10.0 + 2.0 * 0.8)
     assert disc_surface_at(10.5, 10.0, 10.0, 10.0, 2.0) == (-1.5, 12.0, 10.0)   # inside: negative
     assert disc_surface_at(10.0, 10.0, 10.0, 10.0, 2.0) == (-2.0, 12.0, 10.0)   # the centre: to its right
@@ -96,7 +97,7 @@ def test_hull_surface_at_is_the_all_edges_distance():
     """The compiled polygon distance (its edge pre-filter included) against the numpy
     definition over every edge (tests/shapes_oracle.py), bit for bit, convex and concave."""
     from shapes_oracle import hull_surface
-    from fepf_pymunk.geometry import PolygonBatch, hull_surface_at
+    from fepf_pymunk.world.geometry import PolygonBatch, hull_surface_at
     rng = np.random.default_rng(11)
     u_shape = np.array([[0, 0], [9, 0], [9, 9], [6, 9], [6, 3], [3, 3], [3, 9], [0, 9]], dtype=float)
     polygons = [u_shape, np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float) + 20,

@@ -10,10 +10,10 @@ import shapely
 from shapely.geometry import Polygon as ShapelyPolygon, box
 
 from conftest import run_cli
-from fepf_pymunk.errors import InputError
-from fepf_pymunk.geometry import self_intersection
-from fepf_pymunk.gridmap import (GridMap, blocked_polygons, grid_world, random_agents, read_map, read_scen)
-from fepf_pymunk.world import Wall, load_world
+from fepf_pymunk.util.errors import InputError
+from fepf_pymunk.world.geometry import self_intersection
+from fepf_pymunk.world.gridmap import (GridMap, blocked_polygons, grid_world, random_agents, read_map, read_scen)
+from fepf_pymunk.world.spec import Wall, load_world
 
 ROOMS = """type octile
 height 7

@@ -12,11 +12,11 @@ import pytest
 from numba import vectorize
 
 from fepf_pymunk.controllers import fields, make_controller
-from fepf_pymunk.controllers.base import Observation
+from fepf_pymunk.simulation.step import Observation
 from fepf_pymunk.controllers.kernel import obstacle_grid
-from fepf_pymunk.generator import GeneratorSettings, generate
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.world.generator import GeneratorSettings, generate
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 WORLDS = ["worlds/training.toml", "worlds/shapes.toml", "worlds/training-faces.toml",
           "tests/worlds/symmetric.toml", "tests/worlds/head-on.toml", "tests/worlds/gnron.toml"]
@@ -154,7 +154,7 @@ def test_obstacle_grid_lists_every_obstacle_within_reach():
 def test_compiled_inference_is_the_engine_bit_for_bit():
     """Random genomes inside Table III's bounds, inputs across and beyond every universe."""
     from fepf_pymunk.controllers.kernel import infer_many, pack_fuzzy
-    from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
+    from fepf_pymunk.fuzzy.genome import IS_INTEGER, LOWER, UPPER, attractive_fis, repulsive_fis
     rng = np.random.default_rng(11)
     for _ in range(20):
         g = rng.uniform(LOWER, UPPER)
@@ -333,7 +333,7 @@ def test_hull_distance_near_a_vertex_at_subnormal_scale(write_world):
     margin)."""
     from conftest import world_text
     from shapes_oracle import hull_surface
-    from fepf_pymunk.geometry import hull_surface_at
+    from fepf_pymunk.world.geometry import hull_surface_at
     world = load_world(write_world(world_text(UAV_A, """
     [[obstacle]]
     name = "tri"
@@ -376,8 +376,8 @@ def test_safe_design_compiled_is_the_reference_bit_for_bit(libm_reference, path)
     import tomllib
 
     from fepf_pymunk.controllers.fepf import Fepf
-    from fepf_pymunk.genome import DESIGNS, monotone_repulsion
-    from fepf_pymunk.params import format_params, load_params, parse_params
+    from fepf_pymunk.fuzzy.genome import DESIGNS, monotone_repulsion
+    from fepf_pymunk.fuzzy.params import format_params, load_params, parse_params
     world = load_world(path)
     base = load_params("tuning/results/paper-design/fepf1.toml")
     params = parse_params(tomllib.loads(format_params(monotone_repulsion(base.genome), "tau1", {},

@@ -3,9 +3,9 @@
 import numpy as np
 
 from conftest import world_text
-from fepf_pymunk.metrics import summarize, time_to_goal
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.evaluation.metrics import summarize, time_to_goal
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 A = 1.0   # [m/s^2] the push of the hand-computed world (it stays below its speed limit)
 D = 20.0  # [m] UAV "b" starts this far from its goal (tolerance 1 m)
@@ -65,7 +65,7 @@ def test_no_makespan_unless_every_uav_arrived():
 def test_a_path_total_with_uavs_not_home_says_so():
     """The totals line names the UAVs that did not arrive and what those that did flew."""
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.metrics import table
+    from fepf_pymunk.evaluation.metrics import table
     from conftest import ROOT
     world = load_world(ROOT / "tests" / "worlds" / "head-on.toml")
     s = summarize(fly(world, make_controller("direct", world)))   # head-on, straight: they stop each other
@@ -80,7 +80,7 @@ def test_a_path_total_with_uavs_not_home_says_so():
 def test_a_new_metric_is_one_declaration(monkeypatch):
     """Declared once in metrics.METRICS, a metric reaches the summary, the JSON and (named
     in compare.CSV_METRICS) the comparison CSV, read back as its type."""
-    from fepf_pymunk import compare, metrics
+    from fepf_pymunk.evaluation import compare, metrics
     from fepf_pymunk.controllers import make_controller
     from conftest import ROOT
     steps = metrics.Metric("control_steps", "", int, "sum", "control steps flown", lambda f: f.steps)
@@ -96,8 +96,8 @@ def test_a_new_metric_is_one_declaration(monkeypatch):
 
 
 def test_every_metric_has_a_unit_type_and_aggregation():
-    from fepf_pymunk.compare import CSV_METRICS
-    from fepf_pymunk.metrics import METRIC, METRICS
+    from fepf_pymunk.evaluation.compare import CSV_METRICS
+    from fepf_pymunk.evaluation.metrics import METRIC, METRICS
     assert len({m.name for m in METRICS}) == len(METRICS)
     for m in METRICS:
         assert m.type in (int, float, bool) and m.aggregate in ("mean", "sum", "min", "count") and m.doc

@@ -8,8 +8,8 @@ import pytest
 from conftest import WORLDS
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.controllers.orca import OrcaSpace, inflate
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 pytest.importorskip("pyrvo")
 CASES = Path(__file__).parent / "worlds"

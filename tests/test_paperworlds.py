@@ -7,10 +7,10 @@ import pytest
 from conftest import WORLDS
 from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.controllers.blocking import blocking_pairs
-from fepf_pymunk.paperworlds import shapes, training, training_faces, training_polygons
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
-from fepf_pymunk.worldfile import format_world
+from fepf_pymunk.world.paperworlds import shapes, training, training_faces, training_polygons
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
+from fepf_pymunk.world.writing import format_world
 
 
 @pytest.mark.parametrize("make", [training, training_polygons, training_faces, shapes])
@@ -93,6 +93,6 @@ def test_training_faces_world_has_the_flat_face_situations():
 
 def test_built_in_shapes_world_is_the_committed_file():
     """compare reports Table V from the built-in shapes world: the same world as the file."""
-    from fepf_pymunk.paperworlds import shapes_world
+    from fepf_pymunk.world.paperworlds import shapes_world
     built, committed = shapes_world(), load_world(WORLDS / "shapes.toml")
     assert built.uavs == committed.uavs and built.obstacles == committed.obstacles and built.size == committed.size

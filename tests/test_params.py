@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import WORLDS, run_cli
-from fepf_pymunk.errors import InputError
-from fepf_pymunk.genome import DEFAULT_GENOME
-from fepf_pymunk.params import HANDSET_PARAMS, format_params, load_params
-from fepf_pymunk.thresholds import Uncertainty
+from fepf_pymunk.util.errors import InputError
+from fepf_pymunk.fuzzy.genome import DEFAULT_GENOME
+from fepf_pymunk.fuzzy.params import HANDSET_PARAMS, format_params, load_params
+from fepf_pymunk.world.thresholds import Uncertainty
 
 GENOME = "genome = [" + ", ".join(str(float(x)) if i < 11 else str(int(x)) for i, x in enumerate(DEFAULT_GENOME)) + "]"
 
@@ -78,8 +78,8 @@ def test_bad_params_through_the_command_line(tmp_path):
 def test_design_fields_round_trip_and_monotone_is_checked(tmp_path):
     import numpy as np
 
-    from fepf_pymunk.genome import DEFAULT_GENOME, Design
-    from fepf_pymunk.params import format_params, load_params
+    from fepf_pymunk.fuzzy.genome import DEFAULT_GENOME, Design
+    from fepf_pymunk.fuzzy.params import format_params, load_params
     path = tmp_path / "safe.toml"
     path.write_text(format_params(DEFAULT_GENOME, "tau1", {"method": "test"}, design=Design(4.0, True)))
     p = load_params(path)

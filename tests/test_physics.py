@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from conftest import WORLDS, world_text
+from reference import check_member_order
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.physics import AirSpace
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.simulation.physics import AirSpace
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 sys.path.insert(0, str(WORLDS.parent / "bench"))
 from common import random_world  # noqa: E402  (bench/common.py: the benchmarks' random worlds)
@@ -121,7 +122,7 @@ def test_speed_cap_is_pymunks_own_arithmetic_bit_for_bit():
 
     import pymunk
 
-    from fepf_pymunk.physics import _speed_limit
+    from fepf_pymunk.simulation.physics import _speed_limit
 
     def reference(speed):
         def velocity_func(body, gravity, damping, dt):
@@ -257,7 +258,7 @@ def test_replayed_velocities_are_pymunks_bit_for_bit():
     (no contact, no speed at its limit: the paper-design FEPF1 here; the safe-design models
     ride their limit, tested with the cap below) the replay of every control period
     predicts every substep's velocity to the last bit."""
-    from fepf_pymunk.physics import UAV_MASS_KG
+    from fepf_pymunk.world.limits import UAV_MASS_KG
     world = load_world("worlds/training.toml")
     seen = []
 
@@ -270,7 +271,7 @@ def test_replayed_velocities_are_pymunks_bit_for_bit():
     h = world.dt / air.substeps
     forces = []
     controller = make_controller("fepf1-paper", world)
-    from fepf_pymunk.controllers.base import Observation
+    from fepf_pymunk.simulation.step import Observation
     n = len(world.uavs)
     for t in range(flight.steps):
         obs = Observation(flight.times[t], world.dt, flight.positions[t], flight.velocities[t],
@@ -349,7 +350,7 @@ def test_member_order_mirrors_pymunks_bodies():
 
     def probe(air, s):
         if s == 0:
-            air.check_member_order()
+            check_member_order(air)
             checks.append(len(air.members))
     pilot = _OnEngine(make_controller("direct", world), on_substep=probe)
     fly(world, pilot, max_time=60.0)

@@ -8,8 +8,8 @@ from fepf_pymunk.controllers import make_controller
 from fepf_pymunk.render.frames import colour
 from fepf_pymunk.render.video import VideoSettings, frame_times, render_video
 from fepf_pymunk.render.viewport import Viewport
-from fepf_pymunk.simulation import Watch, fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.simulation.flight import Watch, fly
+from fepf_pymunk.world.spec import load_world
 
 imageio = pytest.importorskip("imageio.v2")
 

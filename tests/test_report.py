@@ -7,8 +7,8 @@ import re
 import numpy as np
 from scipy.stats import wilcoxon
 
-from fepf_pymunk.compare import COLUMNS, read_rows, write_rows
-from fepf_pymunk.report import finished_by_all, pair_statistics, write_report
+from fepf_pymunk.evaluation.compare import COLUMNS, read_rows, write_rows
+from fepf_pymunk.evaluation.report import finished_by_all, pair_statistics, write_report
 
 
 def _rows(tmp_path):

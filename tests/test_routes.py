@@ -16,13 +16,13 @@ from hypothesis import given, settings, strategies as st
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from fepf_pymunk.clearance import Clearance
+from fepf_pymunk.simulation.clearance import Clearance
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.geometry import convex_pieces, is_convex, signed_area
-from fepf_pymunk.routes import (GOAL, NO_ROUTE, TIGHT, RouteGraph, RoutePlan, _tangent_at, lower_bounds, route_plan,
+from fepf_pymunk.world.geometry import convex_pieces, is_convex, signed_area
+from fepf_pymunk.simulation.routes import (GOAL, NO_ROUTE, TIGHT, RouteGraph, RoutePlan, _tangent_at, lower_bounds, route_plan,
                                 visible_at)
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world, parse_world
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world, parse_world
 import tomllib
 
 WALLED = textwrap.dedent("""
@@ -111,7 +111,7 @@ def test_convex_pieces_are_convex_and_tile_the_polygon(seed):
 
 
 def test_a_grid_polygon_is_cut_into_rectangles():
-    from fepf_pymunk.gridmap import blocked_polygons
+    from fepf_pymunk.world.gridmap import blocked_polygons
     rng = np.random.default_rng(4)
     blocked = rng.random((20, 20)) < 0.45
     for poly in blocked_polygons(blocked):
@@ -241,7 +241,7 @@ def test_a_narrow_passage_is_flown_at_a_lower_level():
 
 
 def test_routed_kernel_is_the_numpy_composition_bit_for_bit():
-    from fepf_pymunk.routes import RouteFollower
+    from fepf_pymunk.simulation.routes import RouteFollower
     world = walled()
     fepf = make_controller("fepf1", world)
     flight = fly(world, fepf, max_time=20.0)
@@ -262,7 +262,7 @@ def test_a_visible_segment_keeps_the_clearance_it_asks_for(x0, y0, x1, y1):
     """visible_at's promise: where it says yes, every point of the segment keeps at least
     the clearance asked there (growing from each end's own by 1 m a metre, up to delta;
     each ramp piece asked the least it asks), measured exactly by shapely."""
-    from fepf_pymunk import routes
+    from fepf_pymunk.simulation import routes
     world = walled()
     plan = route_plan(world, 2.0)
     c = plan.clearance

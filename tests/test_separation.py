@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from conftest import WORLDS, world_text
+from reference import centre_distances
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.separation import (SeparationMeter, centre_distances, separation_history, separations,
+from fepf_pymunk.simulation.separation import (SeparationMeter, separation_history, separations,
                                     threshold_entries)
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 sys.path.insert(0, str(WORLDS.parent / "bench"))
 from common import random_world  # noqa: E402  (bench/common.py: the benchmarks' random worlds)
@@ -169,7 +170,7 @@ def test_record_every_k_keeps_every_metric_exact():
 
 
 def test_ring_cells_cover_each_ring_once():
-    from fepf_pymunk.separation import _ring_cell
+    from fepf_pymunk.simulation.separation import _ring_cell
     nx, ny = 7, 5
     for cx, cy in ((0, 0), (3, 2), (6, 4), (2, 4)):
         seen = []

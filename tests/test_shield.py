@@ -1,4 +1,4 @@
-"""The safety filter (fepf_pymunk/shield.py): its QP against a real solver, its barriers,
+"""The safety filter (fepf_pymunk/simulation/shield.py): its QP against a real solver, its barriers,
 and flights that no longer touch anything."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.metrics import summarize
-from fepf_pymunk.shield import (MAX_CONSTRAINTS, POLYGON_SIDES, Shield, ShieldParams, Shielded, constraints_of,
+from fepf_pymunk.evaluation.metrics import summarize
+from fepf_pymunk.simulation.shield import (MAX_CONSTRAINTS, POLYGON_SIDES, Shield, ShieldParams, Shielded, constraints_of,
                                 air_change_bound, disturbance_bound, nearest_in, relaxed, shield_step, step_barrier, workspace)
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -274,7 +274,7 @@ def test_a_uav_squeezed_against_a_wall_is_not_run_into():
     barrier against UAV4's command (the second look), and UAV4 breaks its barriers by the
     least it can (the relaxed fallback). Measured: with full braking and the first look
     only, UAV4 touched both; with the second look and full braking, the building."""
-    from fepf_pymunk.generator import generate
+    from fepf_pymunk.world.generator import generate
     world = generate(12, 1_012_000, 6, name="uav12-case000")
     s = summarize(fly(world, make_controller("direct+shield", world), seed=1))
     assert s["shield_infeasible"] > 0 and s["contacts"] == 0
@@ -319,7 +319,7 @@ def test_impossible_parameters_are_refused(field, value):
 
 
 def test_the_disturbance_bound_is_the_drag_of_the_strongest_air():
-    from fepf_pymunk.robustness import LEVELS
+    from fepf_pymunk.evaluation.sweep import LEVELS
     assert disturbance_bound(LEVELS["calm"], 1.0) == 0.0
     bounds = [disturbance_bound(LEVELS[level], 1.5) for level in ("light", "moderate", "severe")]
     assert 0 < bounds[0] < bounds[1] < bounds[2]
@@ -330,8 +330,8 @@ def test_the_disturbance_bound_is_the_drag_of_the_strongest_air():
 def test_the_air_change_bound_counts_what_changes_in_a_period():
     """Calm air and a steady wind change nothing; turbulence and gusts do, more the stronger
     the level, and far less than the air's worst push (what the measured air saves)."""
-    from fepf_pymunk.disturbance import Disturbance, Wind
-    from fepf_pymunk.robustness import LEVELS
+    from fepf_pymunk.world.air import Disturbance, Wind
+    from fepf_pymunk.evaluation.sweep import LEVELS
     assert air_change_bound(LEVELS["calm"], 1.0, 0.05, 10.0) == 0.0
     assert air_change_bound(Disturbance(Wind(velocity=(9.0, 0.0))), 1.0, 0.05, 10.0) == 0.0
     changes = [air_change_bound(LEVELS[lv], 1.0, 0.05, 10.0) for lv in ("light", "moderate", "severe", "extreme")]
@@ -372,7 +372,7 @@ def test_a_strong_tailwind_does_not_carry_direct_into_a_wall(tmp_path):
     pushes it at 17 m/s^2 into the wall, within the 19.6 m/s^2 thrust. The filter measures
     that push and brakes against it (not counting it, it touched: checked by hand)."""
     from conftest import world_text
-    from fepf_pymunk.disturbance import Disturbance, Wind
+    from fepf_pymunk.world.air import Disturbance, Wind
     path = tmp_path / "w.toml"
     path.write_text(world_text("""
         [[uav]]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.generator import GeneratorSettings, generate
-from fepf_pymunk.simulation import fly
+from fepf_pymunk.world.generator import GeneratorSettings, generate
+from fepf_pymunk.simulation.flight import fly
 
 REGRESSION_SEEDS = range(60001, 60013)  # 12 worlds, 4-14 UAVs; concave obstacles in every other one
 
@@ -30,8 +30,8 @@ def test_shipped_models_fly_the_regression_set_clean(controller):
 
 
 def test_shipped_models_are_the_safe_design():
-    from fepf_pymunk.genome import DESIGNS, is_monotone
-    from fepf_pymunk.params import SHIPPED, load_params
+    from fepf_pymunk.fuzzy.genome import DESIGNS, is_monotone
+    from fepf_pymunk.fuzzy.params import SHIPPED, load_params
     for name in ("fepf1", "fepf2"):
         params = load_params(SHIPPED[name])
         assert params.design == DESIGNS["safe"] and is_monotone(params.genome)
@@ -44,8 +44,8 @@ def test_the_clutter_models_are_the_safe_design_trained_with_clutter():
     """fepf1-clutter / fepf2-clutter (docs/clutter.md): the safe design with the Close row's
     floor, trained with every layout of worlds/clutter-training/ and validated on
     worlds/clutter-validation/, never on the suite or the maps they are judged on."""
-    from fepf_pymunk.genome import is_monotone
-    from fepf_pymunk.params import SHIPPED, load_params
+    from fepf_pymunk.fuzzy.genome import is_monotone
+    from fepf_pymunk.fuzzy.params import SHIPPED, load_params
     for name, tau in (("fepf1-clutter", "tau1"), ("fepf2-clutter", "tau2")):
         params = load_params(SHIPPED[name])
         p = params.provenance

@@ -9,9 +9,9 @@ import pytest
 from conftest import WORLDS, run_cli
 
 from fepf_pymunk.controllers import make_controller
-from fepf_pymunk.metrics import summarize
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.world import load_world
+from fepf_pymunk.evaluation.metrics import summarize
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.spec import load_world
 
 
 def test_same_world_twice_is_bit_identical():
@@ -58,7 +58,7 @@ def test_unknown_controller_is_bad_input():
 
 def test_a_long_flight_shows_progress_only_on_a_terminal(monkeypatch):
     import io
-    import fepf_pymunk.simulation as sim
+    import fepf_pymunk.simulation.flight as sim
     from fepf_pymunk.controllers import make_controller
     world = load_world(WORLDS / "head-on.toml")
 
@@ -77,7 +77,7 @@ def test_a_long_flight_shows_progress_only_on_a_terminal(monkeypatch):
 def test_progress_bars_are_silent_off_a_terminal():
     """Every bar (render, compare, GA, long flights) is off when stderr is not a terminal."""
     import io
-    from fepf_pymunk.progress import Progress
+    from fepf_pymunk.util.progress import Progress
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -93,7 +93,7 @@ def test_watching_records_decisions_and_changes_nothing():
     """The loop records the merged ellipses in use and the followed UAV's rules at every
     recorded state; the flight itself is the unwatched one bit for bit."""
     from fepf_pymunk.controllers.fields import KIND_MERGED
-    from fepf_pymunk.simulation import Watch
+    from fepf_pymunk.simulation.flight import Watch
     world = load_world(WORLDS / "training.toml")
     controller = make_controller("fepf1", world)
     plain = fly(world, controller, max_time=60.0, record_every=3)
@@ -116,7 +116,7 @@ def test_watching_records_decisions_and_changes_nothing():
 
 
 def test_watch_once_records_the_first_step_from_its_start():
-    from fepf_pymunk.simulation import Watch
+    from fepf_pymunk.simulation.flight import Watch
     world = load_world(WORLDS / "training.toml")
     flight = fly(world, make_controller("fepf1", world), max_time=20.0, record_every=4,
                  watch=Watch(follow=1, start=7.33, once=True))

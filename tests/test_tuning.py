@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli
-from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, check_genome
-from fepf_pymunk.params import load_params
-from fepf_pymunk.world import load_world
+from fepf_pymunk.fuzzy.genome import IS_INTEGER, LOWER, UPPER, check_genome
+from fepf_pymunk.fuzzy.params import load_params
+from fepf_pymunk.world.spec import load_world
 from tuning import fitness as fitness_module
-from fepf_pymunk.executors import ProcessMap, SerialMap
+from fepf_pymunk.util.executors import ProcessMap, SerialMap
 from tuning.fitness import Penalties, bound, evaluate, score_flight
 from tuning.ga import GASettings, mutate, next_generation, random_genome, run, single_point
 
@@ -164,7 +164,7 @@ def test_bad_ga_options(tmp_path):
 
 def test_dask_local_cluster_gives_the_same_result(serial_run):
     distributed = pytest.importorskip("distributed")
-    from fepf_pymunk.executors import DaskMap
+    from fepf_pymunk.util.executors import DaskMap
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
 
@@ -200,7 +200,7 @@ def test_ga_renders_what_it_scores_and_a_resume_does_not_render_again(tmp_path):
 def test_time_weight_prices_a_slow_flight():
     """A UAV that dawdles pays v t - L on top of its path."""
     world = load_world(TINY)
-    from fepf_pymunk.genome import DEFAULT_GENOME
+    from fepf_pymunk.fuzzy.genome import DEFAULT_GENOME
     plain = score_flight(world, DEFAULT_GENOME, 2.0, Penalties())
     timed = score_flight(world, DEFAULT_GENOME, 2.0, Penalties(), time_weight=1.0)
     assert plain.time_loss == timed.time_loss > 0
@@ -232,7 +232,7 @@ def test_training_under_a_disturbance(tmp_path):
     a, b = outs
     assert np.array_equal(a.genome, b.genome) and a.provenance["best_fitness"] == b.provenance["best_fitness"]
     assert a.provenance["disturbance"] == "severe" and a.provenance["noise_seeds"] == 2
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     from tuning.ga import disturbed
     import argparse
     worlds = disturbed([load_world(TINY)], argparse.Namespace(disturbance="severe", noise_seeds=3, out="x"))
@@ -247,7 +247,7 @@ def test_the_ga_trains_with_the_safety_filter_on(tmp_path):
     """`--shield` scores every flight with the filter (a model for NAME+shield): the file
     says so, and a flight scored with it does not touch where the genome alone would be
     pressed into a wall."""
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     from tuning.fitness import score_flight
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
     out = tmp_path / "s.toml"

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from fepf_pymunk.errors import InputError
-from fepf_pymunk.world import load_world
+from fepf_pymunk.util.errors import InputError
+from fepf_pymunk.world.spec import load_world
 
 SPEC_EXAMPLE = """
 [world]
@@ -87,6 +87,8 @@ BAD_WORLDS = [
     (HEADER.replace("max_time = 120.0", "max_time = -1.0") + GOOD_UAV, "world.max_time: must be > 0, got -1"),
     (HEADER.replace("dt = 0.05", 'dt = "fast"') + GOOD_UAV, "world.dt: must be a number, got a string"),
     (HEADER.replace("max_time = 120.0", "max_time = inf") + GOOD_UAV, "world.max_time: must be finite, got inf"),
+    (HEADER.replace("max_time = 120.0", "max_time = 1e308") + GOOD_UAV,
+     "world.max_time: max_time / dt (1e+308 / 0.05 s) is too large to count control steps"),
     (HEADER.replace("dt = 0.05", "dt = true") + GOOD_UAV, "world.dt: must be a number, got a boolean"),
     (HEADER, "uav: at least one [[uav]] is required"),
     (HEADER + GOOD_UAV.replace("radius = 0.6", "radius = 0.0"), "uav[0].radius: must be > 0, got 0"),
@@ -124,7 +126,7 @@ BAD_WORLDS = [
      .replace("150.0]", "160.0]"), "uav[1].name: 'a' is already used by uav[0]"),
     ("uav = 3\n" + HEADER, "uav: must be an array of tables ([[uav]]), got an integer"),
     ("[world\nsize = 3", None),  # TOML syntax error: checked by prefix below
-    # the limits (fepf_pymunk/limits.py): worlds that parse but mean nothing
+    # the limits (fepf_pymunk/world/limits.py): worlds that parse but mean nothing
     (HEADER + GOOD_UAV.replace("radius = 0.6", "radius = 500.0"),
      "uav[0].radius: must be between 0.001 m and 30 m (0.1 of the region's shorter side), got 500"),
     (HEADER + GOOD_UAV.replace("radius = 0.6", "radius = 1e-300"),
@@ -203,7 +205,7 @@ def test_placement_rejects_goal_inside_concave_notch_only_when_inside(write_worl
 
 
 def test_a_flight_beyond_its_budget_is_refused_before_anything_is_allocated(write_world):
-    from fepf_pymunk.limits import Budget, check_budget
+    from fepf_pymunk.world.limits import Budget, check_budget
     world = load_world(write_world(HEADER.replace("max_time = 120.0", "max_time = 1e12") + GOOD_UAV))
     with pytest.raises(InputError, match="world.max_time: .*20,000,000,000,000 control steps"):
         check_budget(world)
@@ -219,7 +221,7 @@ def test_a_flight_beyond_its_budget_is_refused_before_anything_is_allocated(writ
 
 def test_special_and_oversized_files_are_refused_without_reading(tmp_path, monkeypatch):
     import os
-    from fepf_pymunk import schema
+    from fepf_pymunk.util import schema
     fifo = tmp_path / "w.toml"
     os.mkfifo(fifo)
     with pytest.raises(InputError, match="is not a regular file"):
@@ -244,13 +246,13 @@ def test_a_new_obstacle_kind_is_one_class_and_one_registry_entry(tmp_path, monke
     from dataclasses import dataclass
     from typing import ClassVar
 
-    from fepf_pymunk import obstacle_kinds
+    from fepf_pymunk.world import obstacle_kinds
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.plots import plot_world
+    from fepf_pymunk.render.plots import plot_world
     from fepf_pymunk.render.video import VideoSettings, render_snapshot
-    from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import parse_world
-    from fepf_pymunk.worldfile import format_world
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import parse_world
+    from fepf_pymunk.world.writing import format_world
     import tomllib
 
     @dataclass(frozen=True)

@@ -17,7 +17,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from fepf_pymunk.clutter import LAYOUTS, Layout, generate_layout
+from fepf_pymunk.world.layouts import LAYOUTS, Layout, generate_layout
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,7 +46,7 @@ SETS = {
 
 
 def density(kind: str, k: int) -> float:
-    from fepf_pymunk.clutter import DEFAULT_DENSITY
+    from fepf_pymunk.world.layouts import DEFAULT_DENSITY
     return round(min(1.0, DEFAULT_DENSITY[kind] * DENSITY_FACTORS[k % len(DENSITY_FACTORS)]), 3)
 
 
@@ -81,8 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if bad else 0
     import tomllib
 
-    from fepf_pymunk import atomic
-    from fepf_pymunk.world import parse_world
+    from fepf_pymunk.util import atomic
+    from fepf_pymunk.world.spec import parse_world
     folder.mkdir(parents=True, exist_ok=True)
     for n, t in texts.items():
         parse_world(tomllib.loads(t), str(folder / n))   # what is written must load (the wind section too)

@@ -21,14 +21,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from fepf_pymunk.controllers.base import Controller
+from fepf_pymunk.simulation.step import Controller
 from fepf_pymunk.controllers.fepf import Fepf
-from fepf_pymunk.genome import Design
-from fepf_pymunk.metrics import METRIC
-from fepf_pymunk.params import FepfParams
-from fepf_pymunk.simulation import fly
-from fepf_pymunk.thresholds import Uncertainty
-from fepf_pymunk.world import WorldSpec
+from fepf_pymunk.fuzzy.genome import Design
+from fepf_pymunk.evaluation.metrics import METRIC
+from fepf_pymunk.fuzzy.params import FepfParams
+from fepf_pymunk.simulation.flight import fly
+from fepf_pymunk.world.thresholds import Uncertainty
+from fepf_pymunk.world.spec import WorldSpec
 
 FAILURE_BOUNDS = 1000.0  # an evaluation that raised or gave NaN scores this many bounds per world
 GIVE_UP_AFTER_S = 20.0   # [s] a flight in which no UAV gets 1 m closer to its goal for this long is
@@ -84,18 +84,13 @@ class Score:
                      time_loss=self.time_loss + other.time_loss, makespan=self.makespan + other.makespan,
                      flowtime=self.flowtime + other.flowtime)
 
-    @property
-    def clean(self) -> bool:
-        return not (self.uav_contacts or self.obstacle_contacts or self.exits or self.threshold_violations
-                    or self.not_arrived or self.error)
-
 
 def score_flight(world: WorldSpec, genome: np.ndarray, threshold_m: float, penalties: Penalties,
                  design: Design = Design(), time_weight: float = 0.0, shield: bool = False) -> Score:
     params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
     controller: Controller = Fepf.build(world, params)
-    if shield:   # trained with the safety filter between it and the actuators (fepf_pymunk/shield.py)
-        from fepf_pymunk.shield import Shielded
+    if shield:   # trained with the safety filter between it and the actuators (fepf_pymunk/simulation/shield.py)
+        from fepf_pymunk.simulation.shield import Shielded
         controller = Shielded(controller)
     flight = fly(world, controller, threshold=threshold_m, give_up_after=GIVE_UP_AFTER_S)
     m = {name: METRIC[name].value(flight) for name in (  # the metrics as declared once (metrics.METRICS)

@@ -27,15 +27,17 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fepf_pymunk import __version__, atomic
-from fepf_pymunk.errors import InputError, guarded
-from fepf_pymunk.genome import DESIGNS, IS_INTEGER, LOWER, N_GENES, UPPER, Design, check_genome, monotone_repulsion
-from fepf_pymunk.genome import repair as genome_repair
-from fepf_pymunk.params import format_params, load_params
-from fepf_pymunk.progress import Progress
-from fepf_pymunk.thresholds import Uncertainty
-from fepf_pymunk.world import load_world
-from fepf_pymunk.executors import make_map
+from fepf_pymunk import __version__
+from fepf_pymunk.util import atomic
+from fepf_pymunk.util.errors import InputError, guarded
+from fepf_pymunk.fuzzy.genome import DESIGNS, IS_INTEGER, LOWER, N_GENES, UPPER, Design, check_genome, monotone_repulsion
+from fepf_pymunk.fuzzy.genome import repair as genome_repair
+from fepf_pymunk.fuzzy.params import format_params, load_params
+from fepf_pymunk.util.progress import Progress
+from fepf_pymunk.world.thresholds import Uncertainty
+from fepf_pymunk.world.spec import load_world
+from fepf_pymunk.cli.options import check_seed, check_workers, mapper_for
+from fepf_pymunk.util.executors import make_map
 from tuning.fitness import Penalties, evaluate
 from tuning.logbook import plot_convergence, write_csv
 
@@ -187,9 +189,9 @@ def render_task(task: tuple) -> str:
     """Fly one genome on one world and write its MP4 (runs in a worker)."""
     genome, design, threshold_m, world_path, out, width, speedup = task
     from fepf_pymunk.controllers.fepf import Fepf
-    from fepf_pymunk.params import FepfParams
+    from fepf_pymunk.fuzzy.params import FepfParams
     from fepf_pymunk.render.video import VideoSettings, render_video
-    from fepf_pymunk.simulation import Watch, fly
+    from fepf_pymunk.simulation.flight import Watch, fly
     world = load_world(world_path)
     params = FepfParams(np.asarray(genome, dtype=float), threshold_m, threshold_m, Uncertainty(), {}, design=design)
     controller = Fepf.build(world, params)
@@ -219,7 +221,7 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
     ``validation`` worlds are never used to select: the best genome of each generation is
     flown on them for the logbook. ``videos`` renders what the GA scores (``Videos``), from
     the world files ``world_paths`` and ``validation_paths``. ``shield``: every flight with
-    the safety filter on (fepf_pymunk/shield.py)."""
+    the safety filter on (fepf_pymunk/simulation/shield.py)."""
     identity = identity or {}
     mapper = mapper or make_map(1)
     repair = repair_for(design)
@@ -362,7 +364,7 @@ def disturbed(worlds: list, args) -> list:
     disturbance seeds 1..K (the same draws for every genome: a fair tournament)."""
     from dataclasses import replace
 
-    from fepf_pymunk.disturbance import LEVELS
+    from fepf_pymunk.world.air import LEVELS
     if args.disturbance is None:
         if args.noise_seeds != 1:
             raise InputError(args.out, "--noise-seeds", "draws of a disturbance: give --disturbance LEVEL too")
@@ -413,10 +415,8 @@ def _main(args) -> int:
         penalties = Penalties(**{k: getattr(args, f"penalty_{k}") for k in asdict(Penalties())})
     except ValueError as exc:
         raise InputError(args.out, "options", str(exc)) from None
-    if args.workers is not None and args.workers < 1:
-        raise InputError(args.out, "--workers", f"must be at least 1, got {args.workers}")
-    if args.seed < 0:
-        raise InputError(args.out, "--seed", f"must be a whole number >= 0, got {args.seed}")
+    check_workers(args.workers, args.out)   # the command line's own checks (2**63 - 1 the largest seed)
+    check_seed(args.seed, args.out)
     include = [load_params(p).genome for p in args.include]
     checkpoint = Path(args.checkpoint or out.with_suffix(".checkpoint.json"))
     if checkpoint.exists() and not args.resume:
@@ -438,10 +438,7 @@ def _main(args) -> int:
     if args.shield:   # runs without the filter keep their old identity
         identity["shield"] = True
     videos = Videos(args.video, args.video_every) if args.video is not None else None
-    try:
-        mapper = make_map(args.workers, args.dask_scheduler)
-    except (RuntimeError, OSError) as exc:
-        raise InputError(args.dask_scheduler or "--workers", "--dask-scheduler", str(exc)) from None
+    mapper = mapper_for(args.workers, args.dask_scheduler, args.out)
     try:
         state = run(worlds, threshold_m, args.seed, settings, penalties, mapper, checkpoint, args.resume,
                     identity, include, progress=not args.quiet, design=design, time_weight=time_weight,

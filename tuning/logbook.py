@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
-from fepf_pymunk import atomic
+from fepf_pymunk.util import atomic
 
 COLUMNS = ("generation", "best", "mean", "worst", "evaluations", "seconds")
 # the generation's best genome, on the training worlds (best_*) and the validation worlds (val_*)
@@ -28,17 +28,8 @@ def write_csv(rows: list[dict], path) -> None:
     atomic.write_text(path, buf.getvalue())
 
 
-def read_csv(path) -> list[dict]:
-    def cast(k, v):
-        if v in ("", "None"):
-            return None
-        return int(v) if k in INT_COLUMNS else float(v)
-    with open(path, newline="") as f:
-        return [{k: cast(k, v) for k, v in row.items()} for row in csv.DictReader(f)]
-
-
 def plot_convergence(rows: list[dict], path, title: str) -> None:
-    from fepf_pymunk.plots import figure, save
+    from fepf_pymunk.render.plots import figure, save
     gens = [r["generation"] for r in rows]
     fig, ax = figure(figsize=(7, 4))
     ax.plot(gens, [r["best"] for r in rows], label="best", lw=2)

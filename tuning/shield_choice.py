@@ -8,7 +8,7 @@ training worlds (`worlds/training-set/`, the first of each layout in
 `worlds/clutter-training/`, routed): contacts, infeasible steps, interventions, UAVs
 home, and the total path and makespan over the same controller's flight without the
 filter. The suite, the protocols and the sweep (what the filter is judged on) are never
-flown here. The shipped defaults (fepf_pymunk/shield.py) are the cheapest setting
+flown here. The shipped defaults (fepf_pymunk/simulation/shield.py) are the cheapest setting
 without a contact; docs/safety.md has the table.
 
 ``--air``: the same worlds at the sweep's moderate, severe and extreme levels, each (air
@@ -46,11 +46,11 @@ def training_worlds() -> list[Path]:
 
 def fly_one(task: tuple) -> dict:
     from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.disturbance import LEVELS
-    from fepf_pymunk.metrics import summarize
-    from fepf_pymunk.shield import ShieldParams, Shielded
-    from fepf_pymunk.simulation import fly
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.air import LEVELS
+    from fepf_pymunk.evaluation.metrics import summarize
+    from fepf_pymunk.simulation.shield import ShieldParams, Shielded
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import load_world
     path, controller, setting, level = task
     world = load_world(path)
     c = make_controller(controller, world)
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="also write the table as CSV")
     ap.add_argument("--air", action="store_true", help="the air's settings at the windy levels (AIR_SETTINGS)")
     args = ap.parse_args(argv)
-    from fepf_pymunk.executors import make_map
+    from fepf_pymunk.util.executors import make_map
     worlds = training_worlds()
     if args.air:
         tasks: list[tuple] = [(str(w), c, k, lv) for lv in AIR_LEVELS for k in [None, *AIR_SETTINGS]
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write(rows: list[dict], columns: tuple[str, ...], out: Path | None) -> int:
-    from fepf_pymunk import atomic
+    from fepf_pymunk.util import atomic
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     w.writeheader()

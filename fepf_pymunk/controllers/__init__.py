@@ -1,13 +1,21 @@
-"""Controller registry: a name on the command line -> a factory building the controller."""
+"""Layer 4, ``controllers``: the methods — APF and EPF (``potential``), FEPF (``fepf``,
+its compiled step ``kernel``, ``fields``, ``blocking``, ``ellipse``, ``explain``), ORCA
+(``orca``), ``direct`` — each a pure function of the ``simulation.step`` observation,
+and this registry: a name on the command line -> a factory building the controller.
+
+May import: ``util``, ``world``, ``fuzzy``, ``simulation`` (its step contract, the
+safety filter ``NAME+shield`` wraps). Never the evaluation, the renderer or the command line.
+"""
 
 from __future__ import annotations
 
 import importlib.util
 from typing import Callable
 
-from fepf_pymunk.controllers.base import Controller, Observation, steer_force
+from fepf_pymunk.controllers.base import steer_force
+from fepf_pymunk.simulation.step import Controller, Observation
 from fepf_pymunk.controllers.direct import Direct
-from fepf_pymunk.world import WorldSpec
+from fepf_pymunk.world.spec import WorldSpec
 
 Factory = Callable[..., Controller]
 
@@ -15,7 +23,7 @@ def _fepf(shipped: str | None = None):
     """FEPF with a parameter file: --params, else a shipped one (plain `fepf` is FEPF1)."""
     def factory(world: WorldSpec, params: str | None = None) -> Controller:
         from fepf_pymunk.controllers.fepf import Fepf
-        from fepf_pymunk.params import DEFAULT_PARAMS, SHIPPED, load_params
+        from fepf_pymunk.fuzzy.params import DEFAULT_PARAMS, SHIPPED, load_params
         if params is not None and shipped is not None:
             raise ValueError(f"{shipped} is a shipped parameter file; use --controller fepf --params FILE")
         path = params if params is not None else SHIPPED[shipped] if shipped is not None else DEFAULT_PARAMS
@@ -60,7 +68,7 @@ CONTROLLERS: dict[str, Factory] = {
 def make_controller(name: str, world: WorldSpec, params: str | None = None) -> Controller:
     """Build a controller by name. Controllers are deterministic functions of the
     observation: randomness (a seed's Generator) belongs to the world and the loop."""
-    from fepf_pymunk.shield import SUFFIX, Shielded
+    from fepf_pymunk.simulation.shield import SUFFIX, Shielded
     if name.endswith(SUFFIX):   # the controller with the safety filter between it and the actuators
         return Shielded(make_controller(name[:-len(SUFFIX)], world, params))
     try:

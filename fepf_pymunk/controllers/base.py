@@ -11,17 +11,12 @@ import math
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.geometry import norm2
-from fepf_pymunk.step import ForceController, Observation, VelocityController
+from fepf_pymunk.world.geometry import norm2
+from fepf_pymunk.simulation.step import MAX_ACCEL, RESPONSE_TIME_S, Observation
 
-__all__ = ["Controller", "Observation", "steer_force", "unit", "RESPONSE_TIME_S", "MAX_ACCEL"]
+__all__ = ["autopilot_at", "steer_force", "unit"]
 
-RESPONSE_TIME_S = 0.2   # [s] time constant of the velocity-tracking autopilot
-MAX_ACCEL = 20.0        # [m/s^2] thrust limit of the autopilot (about 2 g)
 BELOW = 1.0 - 1e-9      # squared-norm acceptances keep this margin; near the limit the exact test decides
-
-
-Controller = ForceController | VelocityController   # what a name on the command line builds
 
 
 def steer_force(v_desired: np.ndarray, obs: Observation,

@@ -29,9 +29,9 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from fepf_pymunk.ellipse import Ellipse, fit_ellipse
-from fepf_pymunk.obstacles import ObstacleSet
-from fepf_pymunk.world import ObstacleSpec, WorldSpec
+from fepf_pymunk.controllers.ellipse import Ellipse, fit_ellipse
+from fepf_pymunk.world.obstacles import ObstacleSet
+from fepf_pymunk.world.spec import ObstacleSpec, WorldSpec
 
 ELLIPSE_MARGIN = 0.05        # enlarge the enclosing ellipse by 5 % ("slightly greater axes")
 ENCLOSING_HALF_ANGLE = math.pi / 4  # points within +-45 deg of the line to the other obstacle are left out

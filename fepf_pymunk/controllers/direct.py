@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fepf_pymunk.controllers.base import RESPONSE_TIME_S, Observation, steer_force, unit
+from fepf_pymunk.controllers.base import steer_force, unit
+from fepf_pymunk.simulation.step import RESPONSE_TIME_S, Observation
 
 
 @dataclass(frozen=True)

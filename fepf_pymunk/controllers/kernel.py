@@ -30,14 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.controllers.base import MAX_ACCEL, RESPONSE_TIME_S, autopilot_at
+from fepf_pymunk.controllers.base import autopilot_at
+from fepf_pymunk.simulation.step import MAX_ACCEL, RESPONSE_TIME_S
 from fepf_pymunk.controllers.fields import (ALPHA, STILL_MPS, course_end_at, desired_velocity_at, goal_fade_at,
                                             line_fade_at, rotate_at)
-from fepf_pymunk.ellipse import nearest_at, segment_meets_at
-from fepf_pymunk.fuzzy import PACKED_WIDTH, MamdaniFIS, infer_at
-from fepf_pymunk.geometry import (PREFILTER, disc_surface_at, hull_surface_at, segment_disc_distance_at,
+from fepf_pymunk.controllers.ellipse import nearest_at, segment_meets_at
+from fepf_pymunk.fuzzy.engine import PACKED_WIDTH, MamdaniFIS, infer_at
+from fepf_pymunk.world.geometry import (PREFILTER, disc_surface_at, hull_surface_at, segment_disc_distance_at,
                                   segment_hull_distance_at)
-from fepf_pymunk.obstacles import ObstacleSet
+from fepf_pymunk.world.obstacles import ObstacleSet
 
 GRID_MAX_CELLS = 1 << 20   # the obstacle grid's cells grow until there are at most this many
 GRID_MIN_CELL_M = 1.0      # [m] smallest grid cell
@@ -54,7 +55,6 @@ C_FLAGS = 19      # bits: F_TOGO, the goal distances are the scratch's first N f
 #                   F_PASSABLE, a UAV whose line to its goal meets a pair's ellipse does not use it (blocking.py)
 F_TOGO, F_PASSABLE = 1, 2
 PER_CALL_SENSING, PER_CALL_DRAG, PER_CALL_FLAGS = 0, 1, 2  # KernelData.per_call: C_SENSING .. C_FLAGS, adjacent
-N_CONSTS = 20
 CONST_ROW = 8  # the constants are row 8 of the parameter table, after the fuzzy systems
 
 
@@ -119,7 +119,8 @@ def obstacle_grid(obstacles: ObstacleSet, reach: float, max_radius: float
 
 # the packed tables' header: where each table begins (and the next ends), then the shapes
 # numba cannot infer from a flat array; the scratch area follows the last table
-H_PARAMS, H_DISCS, H_HULLS, H_ELL, H_INDEX, H_SCRATCH, H_N_HULLS, H_HULL_EDGES, H_N_PAIRS = range(9)
+# the header's rows: params, discs, hulls, ellipses, index (read by position), scratch, counts
+H_PARAMS, H_HULLS, H_SCRATCH, H_N_HULLS, H_HULL_EDGES, H_N_PAIRS = 0, 2, 5, 6, 7, 8
 HEADER = 9
 
 

@@ -34,13 +34,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from fepf_pymunk.geometry import norm2
-from fepf_pymunk.step import Contact
-from fepf_pymunk.thresholds import Uncertainty
-from fepf_pymunk.world import WorldSpec
+from fepf_pymunk.world.geometry import norm2
+from fepf_pymunk.simulation.step import Contact
+from fepf_pymunk.world.thresholds import Uncertainty
+from fepf_pymunk.world.spec import WorldSpec
 
 if TYPE_CHECKING:
-    from fepf_pymunk.shield import Shield
+    from fepf_pymunk.simulation.shield import Shield
 
 CIRCLE_SIDES = 16
 
@@ -266,8 +266,8 @@ def wind_beta(drag: float) -> float:
     """The share of the air's velocity an ORCA agent's autopilot cannot reject: k T / m for
     drag k [N s/m], the autopilot's response time T and the UAV mass (its steady state
     m (v_o - v) / T + k w = 0)."""
-    from fepf_pymunk.controllers.base import RESPONSE_TIME_S
-    from fepf_pymunk.physics import UAV_MASS_KG
+    from fepf_pymunk.simulation.step import RESPONSE_TIME_S
+    from fepf_pymunk.world.limits import UAV_MASS_KG
     return drag * RESPONSE_TIME_S / UAV_MASS_KG
 
 

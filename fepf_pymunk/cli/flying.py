@@ -1,0 +1,209 @@
+"""`run` (fly a world: tables, JSON, plots, video, snapshots), `explain` and `picture`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fepf_pymunk.cli.options import controller_names, check_seed, add_disturbance_options, add_reading_options, build_controller, with_disturbance, with_reading
+from fepf_pymunk.util.errors import InputError
+
+
+def _cmd_run(args) -> int:
+    from fepf_pymunk.util import atomic
+    from fepf_pymunk.evaluation.metrics import summarize, table
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import load_world
+
+    from fepf_pymunk.world.limits import Budget
+
+    for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
+                                   (args.video, "--video", (".mp4",))):
+        atomic.check_target(target, flag, suffixes=suffixes)
+    world = with_reading(with_disturbance(load_world(args.world), args, args.world), args)
+    check_seed(args.seed, args.world)
+    if args.record_every < 1:
+        raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
+    flag = "--compare" if args.compare is not None else "--controller"
+    names = controller_names(args.compare if args.compare is not None else args.controller, args.world, flag,
+                              "on" if args.shield else None)
+    from fepf_pymunk.simulation.shield import SUFFIX
+    tunable = ("fepf", "fepf" + SUFFIX)   # the FEPF a parameter file sets, with or without the filter
+    if args.params is not None and not set(tunable) & set(names):
+        raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
+                                                  f"--controller fepf only, not {', '.join(names)}")
+    if args.follow is not None and not (args.video or args.snapshot or args.plot):
+        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot or --plot too")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
+                                                    f"{', '.join(u.name for u in world.uavs)})")
+    if args.zoom is not None and not args.snapshot:
+        raise InputError(args.world, "--zoom", "sets the --snapshot's view: give --snapshot too")
+    if args.params is not None:
+        from fepf_pymunk.fuzzy.params import load_params
+        load_params(args.params)  # a bad file is refused before anything flies
+    budget = Budget.lifted() if args.lift_limits else Budget()
+    from fepf_pymunk.world.limits import check_budget
+    check_budget(world, record_every=args.record_every, budget=budget)
+    video = _video_settings(args, world)
+    snapshot_path, snapshot_t = _snapshot(args, world)
+    flights: list = []
+    summaries: list[dict] = []
+    explaining = None
+    for name in names:
+        controller = build_controller(name, world, args.params if name in tunable else None)
+        watch = None
+        if args.explain and not flights:
+            from fepf_pymunk.controllers.explain import explain_request
+            watch = explaining = explain_request(controller, world, args.explain)
+        elif (video is not None or args.snapshot) and not flights:  # the pictures show the first flight
+            from fepf_pymunk.simulation.flight import Watch
+            follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
+            watch = Watch(follow=follow, start=0.0 if video is not None else snapshot_t)
+        flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=budget,
+                     progress=not args.quiet, watch=watch)
+        flights.append(flight)
+        summaries.append(summarize(flight))
+        print(table(summaries[-1]))
+        if len(names) > 1:
+            print()
+    if explaining is not None:
+        from fepf_pymunk.controllers.explain import format_explanation
+        rules = next((d.rules for d in flights[0].decisions.values() if d.rules is not None), None)
+        print()
+        print(format_explanation(rules, world) if rules else
+              f"--explain: the run ended before t = {explaining.start:g} s or the UAV had parked")
+    if args.json:
+        payload = summaries[0] if len(summaries) == 1 else {"world": world.name, "runs": summaries}
+        atomic.write_text(args.json, json.dumps(payload, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.plot:
+        from fepf_pymunk.render.plots import plot_trajectories
+        follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
+        plot_trajectories(flights, args.plot, follow=follow)
+        print(f"wrote {args.plot}")
+    if args.snapshot:
+        from fepf_pymunk.render.video import VideoSettings, render_snapshot
+        render_snapshot(flights[0], snapshot_path, snapshot_t, VideoSettings(width=args.width, follow=args.follow),
+                        zoom_m=args.zoom)
+        print(f"wrote {snapshot_path} (t = {snapshot_t:g} s)")
+    if video is not None:
+        from fepf_pymunk.render.video import render_video
+        frames = render_video(flights[0], args.video, video)
+        print(f"wrote {args.video} ({frames} frames, {video.width} px wide, {video.fps} fps, x{video.speedup:g})")
+    return 0
+
+
+def _snapshot(args, world):
+    """--snapshot FILE.png@SECONDS, checked before flying."""
+    if not args.snapshot:
+        return None, None
+    path, sep, when = args.snapshot.rpartition("@")
+    if not sep or Path(path).suffix.lower() != ".png":
+        raise InputError(args.snapshot, "--snapshot", "expected FILE.png@SECONDS")
+    from fepf_pymunk.util import atomic
+    atomic.check_target(path, "--snapshot", suffixes=(".png",))
+    from fepf_pymunk.controllers.explain import moment
+    t = moment(when, world, args.snapshot, "--snapshot")
+    if args.zoom is not None and not args.zoom > 0:
+        raise InputError(args.snapshot, "--zoom", f"must be > 0 m, got {args.zoom}")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r}")
+    return path, t
+
+
+def _video_settings(args, world):
+    """Check every video option before flying, so bad input never costs a flight."""
+    if args.video is None:
+        return None
+    from fepf_pymunk.render.video import VideoSettings
+    if Path(args.video).suffix.lower() != ".mp4":
+        raise InputError(args.video, "--video", "the video is H.264 MP4: name it *.mp4")
+    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
+                                                    f"{', '.join(u.name for u in world.uavs)})")
+    from fepf_pymunk.render.video import MAX_FRAMES
+    try:
+        settings = VideoSettings(width=args.width, fps=args.fps, speedup=args.speedup, follow=args.follow,
+                                 progress=not args.quiet)
+    except ValueError as exc:
+        flag = next((f for f in ("width", "fps", "speed") if str(exc).startswith(f)), "video")
+        raise InputError(args.video, {"speed": "--speedup"}.get(flag, f"--{flag}"), str(exc)) from None
+    frames = settings.frames_for(world.max_time)
+    if frames > MAX_FRAMES:
+        raise InputError(args.video, "--speedup", f"a flight of up to max_time = {world.max_time:g} s at x{args.speedup:g} "
+                                                  f"and {args.fps} fps is {frames:,} frames, more than the "
+                                                  f"{MAX_FRAMES:,} allowed (render.video.MAX_FRAMES): raise --speedup")
+    return settings
+
+
+def _cmd_explain(args) -> int:
+    from fepf_pymunk.controllers.explain import describe
+    from fepf_pymunk.util import atomic
+    from fepf_pymunk.fuzzy.params import load_params
+    atomic.check_target(args.plot, "--plot", suffixes=(".png",))
+    params = load_params(args.params)
+    print(describe(params))
+    if args.plot:
+        from fepf_pymunk.render.plots import plot_memberships
+        plot_memberships(params.genome, args.plot, title=f"FEPF membership functions ({Path(params.source).name})",
+                         repulsive_max=params.design.repulsive_max)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _cmd_picture(args) -> int:
+    from fepf_pymunk.util import atomic
+    from fepf_pymunk.render.plots import plot_world
+    from fepf_pymunk.world.spec import load_world
+    atomic.check_target(args.out, "--out", suffixes=(".png",))
+    plot_world(load_world(args.world), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    """Register `run`, `explain`, `picture`."""
+    run = sub.add_parser("run", help="fly a world file and print its metrics")
+    run.add_argument("world", help="world file (TOML)")
+    run.add_argument("--controller", default="direct", help="controller name (default: direct)")
+    run.add_argument("--params", help="controller parameter file (TOML)")
+    run.add_argument("--shield", action="store_true",
+                     help="fly with the safety filter between the controller and the actuators (docs/safety.md); "
+                          "the same as naming the controller NAME+shield")
+    run.add_argument("--json", metavar="OUT.json", help="write the run summary as JSON")
+    run.add_argument("--seed", type=int, default=0,
+                     help="seed of the run's random draws: wind, gusts, sensing noise (default: 0)")
+    run.add_argument("--compare", metavar="C1,C2,...",
+                     help="fly several controllers on the same world (one table each, overlaid in --plot)")
+    run.add_argument("--plot", metavar="FILE.png", help="draw the trajectories (Figs. 7, 9, 10)")
+    run.add_argument("--video", metavar="FILE.mp4", help="render an H.264 MP4 of the (first) flight")
+    run.add_argument("--width", type=int, default=960, help="video width in pixels (default 960)")
+    run.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")
+    run.add_argument("--speedup", type=float, default=4.0,
+                     help="simulated seconds per second of video (default 4)")
+    run.add_argument("--follow", metavar="UAV", help="in the video, follow one UAV and show its firing rules")
+    run.add_argument("--snapshot", metavar="FILE.png@SECONDS", help="write the video's frame at that time as a PNG")
+    run.add_argument("--zoom", type=float, metavar="METRES",
+                     help="with --snapshot: a square view this far either side of the --follow UAV")
+    run.add_argument("--record-every", type=int, default=1, metavar="K",
+                     help="keep every K-th state of the trajectory (plots, video); the metrics are measured at "
+                          "every step whatever K is (default 1: every state)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
+    run.add_argument("--lift-limits", action="store_true",
+                     help="fly even past the control-step, substep and recording limits (fepf_pymunk/world/limits.py)")
+    run.add_argument("--explain", metavar="UAV@SECONDS",
+                     help="print the firing strength of every rule for one UAV at one moment (fuzzy controllers)")
+    add_disturbance_options(run)
+    add_reading_options(run)
+    run.set_defaults(func=_cmd_run)
+
+    exp = sub.add_parser("explain", help="print the FEPF rule tables as sentences and its membership functions")
+    exp.add_argument("params", nargs="?", help="parameter file (default: the shipped default)")
+    exp.add_argument("--plot", metavar="FILE.png", help="also draw every membership function")
+    exp.set_defaults(func=_cmd_explain)
+
+    pic = sub.add_parser("picture", help="draw a world file (obstacles, hulls, starts, goals) as a PNG")
+    pic.add_argument("world")
+    pic.add_argument("-o", "--out", required=True, metavar="FILE.png")
+    pic.set_defaults(func=_cmd_picture)

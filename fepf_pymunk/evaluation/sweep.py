@@ -1,0 +1,180 @@
+"""The robustness sweep: the same generated cases flown at every disturbance level by
+every controller, one resumable CSV, and a report (docs/robustness.md).
+
+    python -m fepf_pymunk compare --disturbance calm,light,moderate,severe \\
+        --controllers epf,fepf1,fepf2,orca --uavs 6,10,14 --cases 40 --out results/robustness/
+
+Each case's disturbance draws come from its case seed, so every controller meets the same
+wind, gusts and noise on a case (common random numbers: paired comparisons).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fepf_pymunk.util import atomic
+from fepf_pymunk.evaluation.compare import CSV_METRICS, case_path, case_seed, read_rows, write_cases
+from fepf_pymunk.world.air import LEVELS
+from fepf_pymunk.evaluation.metrics import METRIC
+from fepf_pymunk.util.progress import Progress
+
+COLUMNS = ("level", "controller", "uavs", "case", "seed", *CSV_METRICS, "wall_seconds")
+CSV_NAME = "robustness.csv"
+BATCH_FLIGHTS = 64
+REFERENCE = "epf"
+
+
+def fly_level(task: tuple) -> dict:
+    """One controller on one case at one level -> one CSV row (runs in a worker)."""
+    from fepf_pymunk.controllers import make_controller
+    from fepf_pymunk.evaluation.metrics import shield_columns, summarize
+    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk.world.spec import load_world
+    level, controller, uavs, case, seed, path = task
+    world = load_world(path)
+    s_case = case_seed(seed, uavs, case)
+    t0 = time.perf_counter()
+    s = summarize(fly(world, make_controller(controller, world), seed=s_case, disturbance=LEVELS[level]))
+    return {"level": level, "controller": controller, "uavs": uavs, "case": case, "seed": s_case,
+            **{name: s[name] for name in CSV_METRICS + shield_columns([controller])},
+            "wall_seconds": round(time.perf_counter() - t0, 3)}
+
+
+def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: list[str]) -> None:
+    from fepf_pymunk.evaluation.metrics import with_shield_columns
+    columns = with_shield_columns(COLUMNS, [r["controller"] for r in rows] + list(controllers))
+    lv = {v: k for k, v in enumerate(levels)}
+    co = {c: k for k, c in enumerate(controllers)}
+    atomic.write_csv(path, sorted(rows, key=lambda r: (lv.get(r["level"], len(lv)), r["level"], r["uavs"], r["case"],
+                                                       co.get(r["controller"], len(co)), r["controller"])), columns)
+
+
+def run_sweep(levels: list[str], controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path,
+              mapper, progress: bool = True, batch: int = BATCH_FLIGHTS) -> list[dict]:
+    out = Path(out)
+    write_cases(out, uavs, cases, seed)
+    path = out / CSV_NAME
+    def chosen(r: dict) -> bool:
+        return r["level"] in levels and r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases
+    earlier = read_rows(path)
+    rows = [r for r in earlier if chosen(r)]
+    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
+    done = {(r["level"], r["controller"], r["uavs"], r["case"]) for r in rows}
+    tasks = [(lv, c, n, k, seed, str(case_path(out, n, k))) for lv in levels for n in uavs for k in range(cases)
+             for c in controllers if (lv, c, n, k) not in done]
+    bar = Progress(len(tasks), "robustness", enabled=progress)
+    for start in range(0, len(tasks), batch):
+        rows += mapper(fly_level, tasks[start:start + batch])
+        write_rows(path, kept + rows, levels, controllers)
+        bar.update(min(start + batch, len(tasks)))
+    bar.close()
+    write_rows(path, kept + rows, levels, controllers)
+    return [r for r in read_rows(path) if chosen(r)]
+
+
+# ---------------------------------------------------------------- the report
+def level_table(rows: list[dict], levels: list[str], controllers: list[str]) -> list[dict]:
+    """Per level and controller: cases, cases with a contact, cases with every UAV home,
+    threshold entries, the smallest separation's distribution over cases (min, 5th
+    percentile, median), the mean path ratio to EPF and the mean makespan over the cases
+    every controller finished at that level."""
+    by = {(r["level"], r["controller"], r["uavs"], r["case"]): r for r in rows}
+    out = []
+    for lv in levels:
+        keys = sorted({(r["uavs"], r["case"]) for r in rows if r["level"] == lv})
+        finished = [k for k in keys if all(by.get((lv, c, *k), {}).get("all_arrived") for c in controllers)]
+        for c in controllers:
+            rs = [by[(lv, c, *k)] for k in keys if (lv, c, *k) in by]
+            if not rs:
+                continue
+            seps = np.array([r["min_separation_m"] for r in rs if r["min_separation_m"] is not None], dtype=float)
+            ratio = [by[(lv, c, *k)]["total_path_length_m"] / by[(lv, REFERENCE, *k)]["total_path_length_m"]
+                     for k in keys if (lv, c, *k) in by and (lv, REFERENCE, *k) in by
+                     and by[(lv, c, *k)]["all_arrived"] and by[(lv, REFERENCE, *k)]["all_arrived"]]
+            out.append({"level": lv, "controller": c, "cases": len(rs),
+                        "contact_cases": sum(r["contacts"] > 0 for r in rs),
+                        "all_arrived": METRIC["all_arrived"].combine(r["all_arrived"] for r in rs),
+                        "threshold_entries": METRIC["threshold_violations"].combine(r["threshold_violations"] for r in rs),
+                        "sep_min": float(seps.min()) if len(seps) else float("nan"),
+                        "sep_p5": float(np.percentile(seps, 5)) if len(seps) else float("nan"),
+                        "sep_median": float(np.median(seps)) if len(seps) else float("nan"),
+                        "path_ratio": float(np.mean(ratio)) if ratio else float("nan"), "ratio_cases": len(ratio),
+                        "makespan": METRIC["makespan_s"].combine(by[(lv, c, *k)]["makespan_s"] for k in finished),
+                        "finished_by_all": len(finished)})
+    return out
+
+
+def paired_separation(rows: list[dict], level: str, a: str, b: str) -> dict:
+    """a against b on the smallest separation of each case at ``level``: how often a's is
+    larger, the median difference a - b [m], and the Wilcoxon signed-rank p-value."""
+    from scipy.stats import wilcoxon
+    by = {(r["controller"], r["uavs"], r["case"]): r for r in rows if r["level"] == level}
+    keys = sorted({(n, k) for (_, n, k) in by})
+    pairs = [(by[(a, *k)]["min_separation_m"], by[(b, *k)]["min_separation_m"]) for k in keys
+             if (a, *k) in by and (b, *k) in by and by[(a, *k)]["min_separation_m"] is not None
+             and by[(b, *k)]["min_separation_m"] is not None]
+    x, y = np.array([p[0] for p in pairs], dtype=float), np.array([p[1] for p in pairs], dtype=float)
+    out = {"n": len(x), "a_larger": int((x > y).sum()), "b_larger": int((x < y).sum()),
+           "median_difference": float(np.median(x - y)) if len(x) else float("nan"), "p_value": float("nan")}
+    if len(x) and (x != y).any():
+        out["p_value"] = float(wilcoxon(x, y).pvalue)
+    return out
+
+
+def _plot(table: list[dict], levels: list[str], controllers: list[str], out: Path) -> str:
+    from fepf_pymunk.render.plots import figure, save
+    fig, (ax1, ax2) = figure(1, 2, figsize=(10, 3.8))
+    x = np.arange(len(levels))
+    for c in controllers:
+        rs = {t["level"]: t for t in table if t["controller"] == c}
+        ax1.plot(x, [rs[lv]["contact_cases"] / rs[lv]["cases"] if lv in rs else np.nan for lv in levels], "o-", label=c)
+        ax2.plot(x, [rs[lv]["all_arrived"] / rs[lv]["cases"] if lv in rs else np.nan for lv in levels], "o-", label=c)
+    for ax, label in ((ax1, "cases with a contact"), (ax2, "cases with every UAV home")):
+        ax.set_xticks(x, levels)
+        ax.set_xlabel("disturbance level")
+        ax.set_ylabel(f"share of {label}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    name = "robustness.png"
+    save(fig, out / name)
+    return name
+
+
+def write_report(rows: list[dict], levels: list[str], controllers: list[str], out: Path, command: str = "") -> str:
+    out = Path(out)
+    table = level_table(rows, levels, controllers)
+    counts = sorted({r["uavs"] for r in rows})
+    cases = len({(r["uavs"], r["case"]) for r in rows})
+    lines = [f"# Robustness: {', '.join(controllers)} at {', '.join(levels)}", "",
+             f"{cases} cases ({', '.join(map(str, counts))} UAVs) at each level; every controller meets the same "
+             "wind, gusts and noise on a case (its case seed).", ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    lines += ["| level | controller | cases | cases with contacts | every UAV home | threshold entries | "
+              "smallest separation [m]: min / 5th pct / median | path ratio to EPF (cases) | makespan [s] (cases "
+              "all finished) |", "|---" * 9 + "|"]
+    for t in table:
+        lines.append(f"| {t['level']} | {t['controller']} | {t['cases']} | {t['contact_cases']} | {t['all_arrived']} | "
+                     f"{t['threshold_entries']} | {t['sep_min']:.2f} / {t['sep_p5']:.2f} / {t['sep_median']:.2f} | "
+                     f"{t['path_ratio']:.4f} ({t['ratio_cases']}) | {METRIC['makespan_s'].cell(t['makespan'])} "
+                     f"({t['finished_by_all']}) |")
+    lines.append("")
+    if "fepf1" in controllers and "fepf2" in controllers:
+        lines += ["## FEPF2 (tau2) against FEPF1 (tau1): the smallest separation of each case", "",
+                  "| level | cases | FEPF2 larger | FEPF1 larger | median difference [m] | p (Wilcoxon) |",
+                  "|---|---|---|---|---|---|"]
+        for lv in levels:
+            st = paired_separation(rows, lv, "fepf2", "fepf1")
+            lines.append(f"| {lv} | {st['n']} | {st['a_larger']} | {st['b_larger']} | {st['median_difference']:.3f} | "
+                         f"{st['p_value']:.3g} |")
+        lines.append("")
+    from fepf_pymunk.evaluation.report import shield_table
+    lines += shield_table(rows, controllers, group="level")
+    picture = _plot(table, levels, controllers, out)
+    lines += [f"![{picture}]({picture})", ""]
+    text = "\n".join(lines)
+    atomic.write_text(out / "robustness.md", text)
+    return text

@@ -1,0 +1,529 @@
+"""The flight loop: observe, control, step the physics, record; one function, any controller.
+
+Per control step the loop makes a handful of calls whatever the number of UAVs: the
+controller, the physics step (pymunk, a few batch calls), one compiled bookkeeping pass
+(path lengths, region exits, arrivals, progress and giving up) and one compiled
+separation measurement. Python runs per UAV only at events (an arrival, an exit).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+from fepf_pymunk.simulation.step import RESPONSE_TIME_S, Controller, Observation
+from fepf_pymunk.world.air import Disturbance, Gust
+from fepf_pymunk.simulation.air import Air, Sensors, streams
+from fepf_pymunk.world.limits import Budget, check_budget
+from fepf_pymunk.simulation.physics import AirSpace, Contact
+from fepf_pymunk.world.limits import UAV_MASS_KG
+from fepf_pymunk.util.progress import Progress
+from fepf_pymunk.simulation.separation import SeparationMeter, meter_step
+from fepf_pymunk.simulation.step import Decisions, Engine, Explaining, Fleet, VelocityController
+from fepf_pymunk.world.thresholds import THRESHOLD_READING, Uncertainty
+from fepf_pymunk.world.spec import WorldSpec
+
+if TYPE_CHECKING:
+    from fepf_pymunk.simulation.shield import ShieldStats
+
+
+PROGRESS_AFTER_S = 2.0   # [s] of wall time before a flight shows a progress bar
+PROGRESS_EVERY_S = 0.5   # [s] between refreshes of the bar
+PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
+ARRIVED, EXITED = 1, 2  # event bits of one UAV in one step (account_step)
+DEADLOCK_S = 30.0  # [s] a UAV that made no progress toward its goal (along its route when routed) for this long
+
+
+@dataclass(frozen=True)
+class RegionExit:
+    time: float   # [s]
+    uav: str
+    index: int
+
+
+@dataclass(frozen=True)
+class Watch:
+    """What the loop records of an explaining controller's decisions (step.Explaining):
+    at every recorded state from ``start`` [s] on the merged ellipses in use and, for UAV
+    ``follow``, its rule strengths; with ``once``, only at the first control step (recorded
+    or not) where ``follow`` flies, for an explanation of one moment."""
+
+    follow: int | None = None  # UAV index
+    start: float = 0.0         # [s]
+    once: bool = False
+
+
+@dataclass
+class Flight:
+    """Everything a run produced: trajectories for pictures, events and running metrics.
+
+    The trajectory arrays hold every ``record_every``-th state and the last one
+    (``recorded_steps`` says which); every metric was measured at every step.
+    """
+
+    world: WorldSpec
+    controller: str
+    times: np.ndarray          # (R,) [s] of the recorded states
+    positions: np.ndarray      # (R, N, 2) [m]
+    velocities: np.ndarray     # (R, N, 2) [m/s]
+    active: np.ndarray         # (R, N) bool: flying at that sample
+    arrival_time: np.ndarray   # (N,) [s], NaN if it never arrived
+    path_length: np.ndarray    # (N,) [m]
+    min_separation: np.ndarray  # (N,) [m] smallest gap to any other UAV or obstacle
+    separation_log: np.ndarray  # (T+1,) [m] smallest gap of any UAV at each step (inf: nobody flying)
+    contacts: list[Contact]
+    exits: list[RegionExit]
+    steps: int
+    wall_seconds: float
+    threshold: float = 0.0     # tau [m]
+    threshold_reading: str = THRESHOLD_READING  # the distance tau bounds: "centre" or "surface"
+    threshold_violations: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) entries
+    gave_up: bool = False      # ended early by give_up_after
+    seed: int | None = None
+    clock: dict = field(default_factory=dict)  # wall seconds: "observe" (the snapshot; "route" is part of it:
+    #   building and following routes), "controller", "physics"
+    record_every: int = 1      # K: every K-th state was recorded (and the last)
+    recorded_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) step of each sample
+    gusts: tuple[Gust, ...] = ()  # every gust of the flight (disturbance.py), the random ones included
+    disturbance: Disturbance = field(default_factory=Disturbance)  # the air and sensors it flew in
+    air_velocity: np.ndarray | None = None   # (R, N, 2) [m/s] the air at each UAV at each recorded state (wind)
+    seen_positions: np.ndarray | None = None  # (R, N, 2) [m] where the UAVs were seen (sensing noise, delay)
+    ellipses: tuple = ()       # the controller's blocking-pair ellipses (step.Explaining), if watched
+    decisions: dict[int, Decisions] = field(default_factory=dict)  # control step -> what it decided (Watch)
+    longest_stall: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (N,) [s] longest time without progress
+    routes: tuple[np.ndarray, ...] = ()  # each UAV's first route (routes.py), when the world is routed
+    route_levels: np.ndarray | None = None   # (N,) the clearance level each UAV's route keeps (routes.ROUTE_LEVELS)
+    route_replans: np.ndarray | None = None  # (N,) how often each UAV planned its route again
+    targets: np.ndarray | None = None  # (R, N, 2) [m] where each UAV headed (its route's next point) at each state
+    shield: ShieldStats | None = None  # what the safety filter did (shield.py), when the controller had it
+    shielded: np.ndarray | None = None   # (R, N) bool: the filter changed that UAV's command at that state
+
+    def decided(self, k: int) -> Decisions | None:
+        """The controller's decisions at recorded state ``k``, if the loop watched it."""
+        return self.decisions.get(int(self.recorded_steps[k])) if len(self.recorded_steps) > k else None
+
+    @property
+    def sim_time(self) -> float:
+        return float(self.times[-1])
+
+    def observation(self, k: int) -> Observation:
+        """The true state at recorded state ``k`` as an observation (before any sensing
+        noise, delay or range: what the UAVs saw is ``seen_positions``)."""
+        return Fleet.of(self.world, UAV_MASS_KG).observe(float(self.times[k]), self.positions[k], self.velocities[k],
+                                                         self.active[k])
+
+    def sample_at(self, t: float) -> int:
+        """Index of the last recorded state at or before time ``t`` [s] (never past the end)."""
+        if self.record_every == 1:
+            return max(0, min(int(t / self.world.dt + 1e-9), len(self.times) - 1))
+        return max(0, int(np.searchsorted(self.times, t + 1e-9 * self.world.dt, side="right")) - 1)
+
+
+@njit(cache=True, _nrt=False)
+def account_step(now, before, flying, goals, tolerance, width, height, inside, path, closest, last_progress,
+                 time, progress_m, events, give_up_after, speeds, time_limit, togo, stall):
+    """One control step's bookkeeping for every UAV, in place: path lengths, region exits,
+    arrivals, progress toward the goal (along the route, ``togo``, where it is not NaN),
+    the longest time without progress (``stall``). ``events[i]`` gets ARRIVED / EXITED
+    bits. Returns (UAVs with an event, whether the flight should give up): with
+    ``give_up_after`` >= 0, it gives up when every UAV still flying after this step's
+    arrivals is stuck (no progress for that long) or late (cannot arrive in time even at
+    its speed limit)."""
+    n_events = 0
+    left = False
+    hopeless = True
+    for i in range(now.shape[0]):
+        events[i] = 0
+        if not flying[i]:
+            continue
+        x, y = now[i, 0], now[i, 1]
+        path[i] += math.hypot(x - before[i, 0], y - before[i, 1])
+        in_region = (x >= 0) and (x <= width) and (y >= 0) and (y <= height)
+        ev = 0
+        if inside[i] and not in_region:
+            ev |= EXITED
+        inside[i] = in_region
+        dist = math.hypot(x - goals[i, 0], y - goals[i, 1])
+        if dist <= tolerance:
+            ev |= ARRIVED
+        along = dist if togo[i] != togo[i] else togo[i]
+        if along < closest[i] - progress_m:
+            closest[i] = along
+            last_progress[i] = time
+        stall[i] = max(stall[i], time - last_progress[i])
+        if not ev & ARRIVED:
+            left = True
+            stuck = time - last_progress[i] > give_up_after
+            late = along - tolerance > speeds[i] * (time_limit - time)
+            if not (stuck or late):
+                hopeless = False
+        events[i] = ev
+        if ev:
+            n_events += 1
+    return n_events, give_up_after >= 0 and left and hopeless
+
+
+B_TOLERANCE, B_WIDTH, B_HEIGHT, B_PROGRESS, B_GIVE_UP, B_LIMIT = range(6)  # scalars after 8 N floats
+BOOK_PER_UAV = 8  # goals (2), path, closest, last progress, speeds, route length to go, longest stall
+
+
+@njit(cache=True, _nrt=False)
+def after_step(now, before, flying, time, book, flags, free, meter_floats, meter_ints):
+    """Everything the loop does after the physics step, in one compiled call (each
+    argument of a call costs numba's dispatch about 0.2 us): ``account_step`` and the
+    separation meter (``separation.meter_step``). ``book`` packs goals (N, 2), path,
+    closest, last progress, speeds, route length to go (NaN: not routed) and longest
+    stall (N each), then the B_* scalars; ``flags`` (2, N) holds the events and the
+    in-region flags."""
+    n = now.shape[0]
+    if book.shape[0] != BOOK_PER_UAV * n + 6 or flags.shape[0] != 2 or flags.shape[1] != n or before.shape[0] != n \
+            or flying.shape[0] != n:
+        raise ValueError("after_step: arrays of one row per UAV")
+    goals = book[:2 * n].reshape((n, 2))
+    s = book[BOOK_PER_UAV * n:]
+    n_events, gave_up = account_step(now, before, flying, goals, s[B_TOLERANCE], s[B_WIDTH], s[B_HEIGHT], flags[1],
+                                     book[2 * n:3 * n], book[3 * n:4 * n], book[4 * n:5 * n], time, s[B_PROGRESS],
+                                     flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT], book[6 * n:7 * n],
+                                     book[7 * n:8 * n])
+    meter_step(now, flying, free, meter_floats, meter_ints)
+    return n_events, gave_up
+
+
+def engine_for(controller: Controller, world: WorldSpec) -> Engine:
+    """The engine a controller flies on: a velocity-level controller (ORCA) brings its own
+    simulator; every force-level one flies on the pymunk airspace."""
+    if isinstance(controller, VelocityController):
+        return controller.make_engine(world)
+    return AirSpace(world)
+
+
+def fly(world: WorldSpec, controller: Controller, *, seed: int | None = None,
+        max_time: float | None = None, threshold: float | None = None,
+        give_up_after: float | None = None, record_every: int = 1,
+        threshold_reading: str = THRESHOLD_READING, budget: Budget = Budget(),
+        progress: bool = False, watch: Watch | None = None,
+        disturbance: Disturbance | None = None) -> Flight:
+    """Fly a world to completion (every UAV parked) or ``max_time``.
+
+    ``threshold`` is the safety threshold tau [m] whose violations are counted; by
+    default the controller's own, else tau1 of the paper's uncertainties;
+    ``threshold_reading`` what distance it bounds (thresholds.THRESHOLD_READINGS).
+    ``give_up_after`` [s]: end the flight early when every flying UAV is either stuck (it
+    has not come ``PROGRESS_M`` closer to its goal than ever before for that long:
+    circling, trapped) or can no longer arrive in time even flying straight at its speed
+    limit; the flight then ends there with those UAVs not arrived.
+    ``budget``: the limits.Budget the flight's steps, substeps and recording must fit
+    (an InputError naming the world's field otherwise; ``Budget.lifted()`` for none).
+    ``progress``: a bar on stderr for a flight that lasts (after PROGRESS_AFTER_S of wall
+    time; only when stderr is a terminal).
+    ``record_every`` K: keep every K-th state (and the last) in the trajectory arrays, for
+    long or large flights; the metrics are measured at every step whatever K is.
+    ``watch``: record the controller's decisions (``Watch``; a controller that is not
+    ``step.Explaining`` has none to record), for the video and explanations.
+    ``disturbance``: the wind and the sensors (disturbance.py; by default the world's
+    ``[wind]`` and ``[sensing]``, none unless it has them), drawn from ``seed`` (None: 0).
+    """
+    if record_every < 1:
+        raise ValueError(f"record_every must be at least 1, got {record_every}")
+    check_budget(world, max_time=max_time, record_every=record_every, budget=budget)  # before any allocation
+    if threshold is None:
+        threshold = getattr(controller, "threshold", None) or Uncertainty().tau1
+    loop = _Loop(world, controller, seed, world.max_time if max_time is None else max_time, float(threshold),
+                 give_up_after, int(record_every), threshold_reading, watch,
+                 world.disturbance if disturbance is None else disturbance)
+    loop.fly(progress)
+    return loop.flight()
+
+
+class _Loop:
+    """One flight's state between ``fly``'s named steps: the set-up (``__init__`` and its
+    parts), the control step (``step``), the record after it (``record``) and the summary
+    (``flight``)."""
+
+    def __init__(self, world: WorldSpec, controller: Controller, seed: int | None, limit: float, threshold: float,
+                 give_up_after: float | None, k: int, threshold_reading: str, watch: Watch | None,
+                 weather: Disturbance):
+        self.wall = _time.perf_counter()
+        self.world, self.controller, self.seed, self.limit, self.threshold = world, controller, seed, limit, threshold
+        self.threshold_reading, self.watch, self.weather, self.k = threshold_reading, watch, weather, k
+        self.air = engine_for(controller, world)
+        self.n = len(world.uavs)
+        self.fleet = Fleet.of(world, UAV_MASS_KG)
+        self.max_steps = int(math.ceil(limit / world.dt - 1e-9))
+        self._records()
+        self.meter = SeparationMeter(world, threshold, self.max_steps + 1, reach=self.air.reach,
+                                     reading=threshold_reading)
+        self.meter.measure(self.slot_pos[0], self.slot_act[0])
+        self.arrival = np.full(self.n, np.nan)
+        self._routes()
+        self.book, self.path, self.togo, self.stall, self.flags = _book(world, self.fleet, self.air.positions,
+                                                                        give_up_after, limit, self.route_lengths)
+        self.target_log = np.zeros((self.rows, self.n, 2)) if self.follower is not None else None
+        self.events = self.flags[0]
+        self.exits: list[RegionExit] = []
+        self.t_observe = self.t_controller = self.t_physics = self.t_shield = 0.0
+        self.gave_up = False
+        self.step_count = 0
+        self.wind_model, self.sensors = _weather(world, weather, seed, limit)
+        self.drag = weather.wind.drag
+        if self.wind_model is not None:  # the autopilot cancels the still-air part of the drag (disturbance.py)
+            self.fleet = self.fleet._replace(drag=self.drag)
+        self._shield()
+        self.air_log = np.zeros((self.rows, self.n, 2)) if self.wind_model is not None else None   # lazy zeros
+        self.seen_log = np.zeros((self.rows, self.n, 2)) if self.sensors is not None else None
+        self.watched = watch is not None and isinstance(controller, Explaining)
+        self.decisions: dict[int, Decisions] = {}
+
+    def _records(self) -> None:
+        """The recorded states, allocated once (untouched rows cost no memory: np.zeros is
+        lazy), and the state after each step: the record's own rows (K = 1) or two
+        alternating slots."""
+        n, k, air = self.n, self.k, self.air
+        self.rows = rows = self.max_steps + 1 if k == 1 else self.max_steps // k + 2
+        self.times = np.zeros(rows)
+        self.positions = np.zeros((rows, n, 2))
+        self.velocities = np.zeros((rows, n, 2))
+        self.active_log = np.zeros((rows, n), dtype=bool)
+        self.recorded = np.zeros(rows, dtype=np.int64)
+        if k == 1:
+            self.slot_pos, self.slot_vel, self.slot_act = self.positions, self.velocities, self.active_log
+        else:
+            self.slot_pos, self.slot_vel = np.zeros((2, n, 2)), np.zeros((2, n, 2))
+            self.slot_act = np.zeros((2, n), dtype=bool)
+        np.copyto(self.slot_pos[0], air.positions)
+        np.copyto(self.slot_vel[0], air.velocities)
+        np.copyto(self.slot_act[0], air.active)
+        if k > 1:
+            self.positions[0], self.velocities[0], self.active_log[0] = \
+                self.slot_pos[0], self.slot_vel[0], self.slot_act[0]
+        self.n_recorded = 1
+
+    def _routes(self) -> None:
+        """routes.py: each UAV heads for the farthest point of its route it sees."""
+        self.follower = None
+        self.t_route = 0.0   # [s] of wall time: building the routes (once per world and process) and following them
+        if self.world.route != "none":
+            from fepf_pymunk.simulation.routes import RouteFollower, route_plan
+            clock_start = _time.perf_counter()
+            self.follower = RouteFollower(route_plan(self.world, self.threshold), self.world.dt)
+            self.t_route = _time.perf_counter() - clock_start
+        self.route_lengths = None if self.follower is None else \
+            np.array([np.hypot(*np.diff(r, axis=0).T).sum() for r in self.follower.routes])
+
+    def _shield(self) -> None:
+        """The safety filter between the controller and the actuators (shield.py: `name+shield`)."""
+        world, weather, dt = self.world, self.weather, self.world.dt
+        self.velocity_level = False
+        self.shield = None
+        shield_params = getattr(self.controller, "shield", None)
+        if shield_params is not None:
+            from fepf_pymunk.simulation.shield import Shield, air_change_bound, disturbance_bound
+            self.velocity_level = isinstance(self.controller, VelocityController)   # ORCA: its engine filters
+            vmax = max((u.speed for u in world.uavs), default=0.0)
+            # a velocity-level engine takes the air as a velocity beta w = (k T / m) w: its push over a period is
+            # T / dt times the acceleration k w / m
+            scale = RESPONSE_TIME_S / dt if self.velocity_level else 1.0
+            self.shield = Shield(world, shield_params, scale * disturbance_bound(weather, UAV_MASS_KG),
+                                 velocity_level=self.velocity_level,
+                                 air_change=scale * air_change_bound(weather, UAV_MASS_KG, dt, vmax),
+                                 sensing=(weather.sensing.position_noise, weather.sensing.delay_steps * dt * vmax))
+            if self.velocity_level:
+                self.air.shield = self.shield   # type: ignore[attr-defined]  # OrcaSpace filters its velocities
+        self.shield_log = np.zeros((self.rows, self.n), dtype=bool) if self.shield is not None else None
+
+    def fly(self, progress: bool) -> None:
+        """Every control step until every UAV is parked, the time is up or the flight gives up."""
+        clock = _time.perf_counter
+        bar = None
+        show_after = clock() + PROGRESS_AFTER_S if progress and sys.stderr.isatty() else math.inf
+        while self.step_count < self.max_steps and self.air.n_active:
+            t2 = self.step()
+            self.record()
+            if self.gave_up:
+                break
+            if t2 > show_after:  # a long flight: a bar, refreshed at most every PROGRESS_EVERY_S
+                if bar is None:
+                    bar = Progress(self.max_steps, f"flying {self.world.name}", every=PROGRESS_EVERY_S)
+                bar.update(self.step_count, f"{self.n - self.air.n_active}/{self.n} home")
+                show_after = t2 + PROGRESS_EVERY_S
+        if bar is not None:
+            bar.close()
+
+    def step(self) -> float:
+        """One control step: what the UAVs see, the route's next point, the controller's
+        command, the filter, the physics. Returns the clock after the physics."""
+        clock = _time.perf_counter
+        t_obs = clock()
+        step, k, air = self.step_count, self.k, self.air
+        s0 = step if k == 1 else step & 1
+        before, flying, vel = self.slot_pos[s0], self.slot_act[s0], self.slot_vel[s0]
+        obs = self.fleet.observe(air.time, before, vel, flying)
+        kept = step if k == 1 else (step // k if step % k == 0 else -1)  # the recorded row of this state
+        if self.sensors is not None:  # what the UAVs see (the route follows it too); the metrics use the true state
+            obs = self.sensors.observe(obs)
+            if self.seen_log is not None and kept >= 0:
+                self.seen_log[kept] = obs.positions
+        if self.follower is not None:  # the route's next point as the goal, the route to go as the distance
+            t_r = clock()
+            obs = self.follower.steer(obs)
+            self.t_route += clock() - t_r
+            np.copyto(self.togo, self.follower.togo)   # progress: beating the best route length to go of the
+            # flight (a replan that lengthens the way does not reset it: a UAV pushed around in a livelock,
+            # replanning each time, is a deadlock; one that finds its way round in under DEADLOCK_S is not)
+            if self.target_log is not None and kept >= 0:
+                self.target_log[kept] = obs.goals
+        if self.watched:
+            self.watched = _watch_step(self.controller, obs, step, k, self.watch, self.decisions)
+        wind = None if self.wind_model is None else self.wind_model.velocity(before, vel, air.time)   # this period's
+        t0 = clock()
+        forces = np.asarray(self.controller(obs), dtype=float)
+        t1 = clock()
+        shield = self.shield
+        if shield is not None and not self.velocity_level:
+            # the air's push as the UAV measures it: its airspeed against its ground velocity as seen
+            push = self.drag * (wind + (obs.velocities - vel)) / obs.masses[:, None] \
+                if wind is not None and shield.measures_air else None
+            forces = shield(obs, forces, push)
+            self.t_shield += clock() - t1
+            t1 = clock()
+        if wind is None:
+            air.step(forces, self.world.dt, self.meter.free)
+        else:
+            air.step(forces, self.world.dt, self.meter.free, wind, self.drag)
+            if self.air_log is not None and kept >= 0:
+                self.air_log[kept] = wind
+        t2 = clock()
+        if self.shield_log is not None and kept >= 0:
+            self.shield_log[kept] = shield.changed   # type: ignore[union-attr]
+        self.t_observe += t0 - t_obs
+        self.t_controller += t1 - t0
+        self.t_physics += t2 - t1
+        return t2
+
+    def record(self) -> None:
+        """After the physics: the step's book (paths, arrivals, exits, separations), the
+        arrived UAVs parked, the state kept."""
+        air, k, world = self.air, self.k, self.world
+        before, flying = self.slot_pos[self.step_count if k == 1 else self.step_count & 1], \
+            self.slot_act[self.step_count if k == 1 else self.step_count & 1]
+        self.step_count = step = self.step_count + 1
+        s1 = step if k == 1 else step & 1
+        now = self.slot_pos[s1]
+        np.copyto(now, air.positions)
+        meter = self.meter
+        n_events, self.gave_up = after_step(now, before, flying, air.time, self.book, self.flags, meter.free,
+                                            meter.floats, meter.ints)
+        if n_events:  # rare: Python per UAV only here
+            for i in np.flatnonzero(self.events):
+                if self.events[i] & EXITED:
+                    self.exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
+                if self.events[i] & ARRIVED:
+                    self.arrival[i] = air.time
+                    air.park(int(i))
+        np.copyto(self.slot_vel[s1], air.velocities)
+        np.copyto(self.slot_act[s1], air.active)
+        if k == 1:
+            self.times[step] = air.time
+        elif step % k == 0 or self.gave_up or step >= self.max_steps or not air.n_active:
+            r = self.n_recorded
+            self.times[r], self.recorded[r] = air.time, step
+            self.positions[r], self.velocities[r], self.active_log[r] = now, self.slot_vel[s1], self.slot_act[s1]
+            self.n_recorded += 1
+
+    def flight(self) -> Flight:
+        """The record of the flight, every array cut to the states kept."""
+        if self.k == 1:
+            self.n_recorded = self.step_count + 1
+            self.recorded = np.arange(self.n_recorded, dtype=np.int64)
+        r, meter, follower, shield, controller = self.n_recorded, self.meter, self.follower, self.shield, \
+            self.controller
+        min_sep = meter.min_separation.copy()
+        cut = _cut(r)
+        return Flight(world=self.world, controller=getattr(controller, "name", type(controller).__name__),
+                      times=self.times[:r], positions=self.positions[:r], velocities=self.velocities[:r],
+                      active=self.active_log[:r], arrival_time=self.arrival, path_length=self.path,
+                      separation_log=meter.log[:meter.steps].copy(),
+                      min_separation=np.where(np.isinf(min_sep), np.nan, min_sep),
+                      contacts=list(self.air.contacts), exits=self.exits, steps=self.step_count,
+                      wall_seconds=_time.perf_counter() - self.wall, seed=self.seed,
+                      clock={"observe": self.t_observe, "controller": self.t_controller, "physics": self.t_physics,
+                             "route": self.t_route, **({"shield": self.t_shield} if shield is not None else {})},
+                      threshold=self.threshold, threshold_reading=self.threshold_reading,
+                      threshold_violations=meter.entries.astype(int), gave_up=self.gave_up,
+                      record_every=self.k, recorded_steps=self.recorded[:r],
+                      gusts=self.wind_model.gusts if self.wind_model is not None else (), disturbance=self.weather,
+                      air_velocity=cut(self.air_log), seen_positions=cut(self.seen_log),
+                      ellipses=controller.ellipses if self.watch is not None and isinstance(controller, Explaining)
+                      else (),
+                      decisions=self.decisions, longest_stall=self.stall.copy(),
+                      routes=tuple(follower.routes) if follower is not None else (),
+                      route_levels=follower.levels if follower is not None else None,
+                      route_replans=follower.replans if follower is not None else None,
+                      targets=cut(self.target_log), shield=None if shield is None else shield.stats,
+                      shielded=cut(self.shield_log))
+
+
+def _cut(rows: int):
+    """A recorded array's first ``rows`` (None stays None)."""
+    return lambda a: None if a is None else a[:rows]
+
+
+def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: float | None, limit: float,
+          route_lengths: np.ndarray | None = None):
+    """after_step's packed arrays: goals (N, 2), path, closest, last progress, speeds,
+    route length to go and longest stall (N each), then the B_* scalars; and the (2, N)
+    event and in-region flags. Returns the book, its path, to-go and stall views and the
+    flags."""
+    n = len(fleet.radii)
+    book = np.zeros(BOOK_PER_UAV * n + 6)
+    goals = fleet.goals
+    book[:2 * n].reshape(n, 2)[:] = goals
+    book[5 * n:6 * n] = fleet.speeds
+    # closest: the best distance to the goal so far (along the route when routed) [m]; last
+    # progress (from 0): when each UAV last beat it by PROGRESS_M [s]
+    book[3 * n:4 * n] = np.hypot(start[:, 0] - goals[:, 0], start[:, 1] - goals[:, 1]) if route_lengths is None \
+        else route_lengths
+    book[6 * n:7 * n] = np.nan   # the route length to go: none unless routed (the loop writes it each step)
+    s = BOOK_PER_UAV * n
+    w, h = (float(v) for v in world.size)
+    book[s + B_TOLERANCE] = world.goal_tolerance
+    book[s + B_WIDTH], book[s + B_HEIGHT] = w, h
+    book[s + B_PROGRESS] = PROGRESS_M
+    book[s + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
+    book[s + B_LIMIT] = limit
+    flags = np.zeros((2, n), dtype=np.int64)
+    flags[1] = 1  # every UAV starts inside the region
+    return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
+
+
+def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):
+    """The flight's air model and sensors (None, None: calm and perfectly sensed, which
+    draws nothing and flies exactly as before disturbances existed)."""
+    if weather.none:
+        return None, None
+    rng_gusts, rng_air, rng_sensors = streams(seed if seed is not None else weather.seed)
+    wind_model = None if weather.wind.calm else Air(weather.wind, world.size, world.dt, len(world.uavs), rng_air,
+                                                    limit, rng_gusts)
+    sensors = None if weather.sensing.perfect else Sensors(weather.sensing, rng_sensors)
+    return wind_model, sensors
+
+
+def _watch_step(controller, obs: Observation, step: int, record_every: int, watch, decisions: dict) -> bool:
+    """Record what ``controller`` decided at ``step`` if ``watch`` asks for it; whether to
+    keep watching."""
+    if obs.time < watch.start - 1e-9:
+        return True
+    if watch.once:
+        if watch.follow is not None and obs.active[watch.follow]:
+            decisions[step] = controller.decisions(obs, watch.follow)
+            return False
+        return True
+    if step % record_every == 0:  # a recorded state
+        decisions[step] = controller.decisions(obs, watch.follow)
+    return True

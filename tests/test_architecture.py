@@ -1,0 +1,136 @@
+"""The package's shape (docs/architecture.md): no import circle, every arrow down the layers.
+
+Every import counts, at the top of a module or deferred inside a function, and so do
+``TYPE_CHECKING`` ones for the layer order (a type from a layer above is an arrow the
+wrong way) but not for circles (they never run).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+import fepf_pymunk
+
+PACKAGE = Path(fepf_pymunk.__file__).resolve().parent
+# the layers, lowest first: a module may import its own layer and those before it
+LAYERS = ("util", "world", "fuzzy", "simulation", "controllers", "render", "evaluation", "api", "cli", "main")
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+def layer(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "api"   # fepf_pymunk/__init__.py: the public API, above every layer it exports from
+    if parts[1] == "__main__":
+        return "main"
+    return parts[1]
+
+
+def imports(path: Path, known: dict[str, Path]) -> list[tuple[str, bool]]:
+    """(module imported, under TYPE_CHECKING) for every import of the package in ``path``."""
+    tree = ast.parse(path.read_text())
+    typing_only: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for sub in node.body:
+                typing_only.update(id(n) for n in ast.walk(sub))
+    found = []
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
+                and node.module.split(".")[0] == "fepf_pymunk":
+            for alias in node.names:   # `from pkg import module` names the module itself
+                sub = f"{node.module}.{alias.name}"
+                names.append(sub if sub in known else node.module)
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names if a.name.split(".")[0] == "fepf_pymunk"]
+        for name in names:
+            while name not in known and "." in name:
+                name = name.rsplit(".", 1)[0]
+            found.append((name, id(node) in typing_only))
+    return found
+
+
+def graph(include_typing: bool) -> nx.DiGraph:
+    known = modules()
+    g = nx.DiGraph()
+    g.add_nodes_from(known)
+    for name, path in known.items():
+        for target, typing in imports(path, known):
+            parent_package = name.startswith(target + ".") or target == "fepf_pymunk" and layer(name) != "api"
+            if target != name and not parent_package and (include_typing or not typing):
+                g.add_edge(name, target)
+    return g
+
+
+def test_every_module_is_in_a_layer():
+    assert {layer(m) for m in modules()} <= set(LAYERS)
+    assert len(modules()) > 40
+
+
+def test_there_is_no_import_circle():
+    cycles = list(nx.simple_cycles(graph(include_typing=False)))
+    assert cycles == [], f"import circles: {cycles[:5]}"
+
+
+def test_every_import_follows_the_layer_order():
+    rank = {name: k for k, name in enumerate(LAYERS)}
+    wrong = [(a, b) for a, b in graph(include_typing=True).edges if rank[layer(b)] > rank[layer(a)]]
+    assert wrong == [], f"imports against the layer order: {wrong}"
+
+
+def test_lower_layers_do_not_reach_for_the_public_api():
+    """Only the command line (above it) builds on ``import fepf_pymunk``: a layer below it
+    that did would import every layer at once."""
+    known = modules()
+    users = [name for name, path in known.items()
+             if any(t == "fepf_pymunk" for t, _ in imports(path, known)) and layer(name) not in ("cli", "main", "api")]
+    assert users == []
+
+
+@pytest.mark.parametrize("bad", [("fepf_pymunk.world.spec", "fepf_pymunk.simulation.flight"),
+                                 ("fepf_pymunk.util.atomic", "fepf_pymunk.world.spec")])
+def test_the_layer_check_would_see_a_wrong_arrow(bad):
+    """The check can fail: an arrow up the layers is ranked as one."""
+    rank = {name: k for k, name in enumerate(LAYERS)}
+    a, b = bad
+    assert rank[layer(b)] > rank[layer(a)]
+
+
+def test_the_circle_check_would_see_a_circle():
+    g = graph(include_typing=False)
+    g.add_edge("fepf_pymunk.world.geometry", "fepf_pymunk.world.spec")   # spec -> obstacles -> geometry -> spec
+    assert list(nx.simple_cycles(g))
+
+
+def test_the_public_api_is_declared_and_importable():
+    import importlib
+    for name in fepf_pymunk.__all__:
+        assert getattr(fepf_pymunk, name) is not None, name
+    assert set(fepf_pymunk.__all__) >= {"load_world", "parse_world", "fly", "Flight", "make_controller",
+                                        "Observation", "ForceController", "VelocityController", "generate"}
+    for name in fepf_pymunk.__all__:   # each with a docstring
+        value = getattr(fepf_pymunk, name)
+        if callable(value) and not isinstance(value, type(importlib)):
+            assert (getattr(value, "__doc__", None) or "").strip() or name in ("Controller",), name
+
+
+def test_importing_the_package_loads_no_physics():
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", "import sys, fepf_pymunk; "
+                          "print(int('pymunk' in sys.modules), int('numba' in sys.modules))"],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["0", "0"]
