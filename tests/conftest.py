@@ -1,3 +1,5 @@
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -34,6 +36,35 @@ def write_world(tmp_path):
 
 
 def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """The command line in this process, through ``fepf_pymunk.cli.main(argv)``: its exit
+    status, stdout and stderr as a finished process's (argparse's own exits included).
+    An unexpected exception propagates and fails the test, as a traceback would."""
+    from fepf_pymunk.cli import main
+    argv = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        os.chdir(cwd or ROOT)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(argv)
+            except SystemExit as exc:   # argparse: --help (0), a usage error (2)
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(argv, code, out.getvalue(), err.getvalue())
+
+
+def run_process(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``python -m fepf_pymunk`` in a real process: for what only a process shows (the
+    entry point, a traceback that must not appear, the environment)."""
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
     return subprocess.run([sys.executable, "-m", "fepf_pymunk", *map(str, args)], capture_output=True,
                           text=True, cwd=cwd or ROOT, env=env, timeout=600)
+
+
+# property-based tests draw the same examples on every run (a failure is reproducible, CI is not a lottery)
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("repeatable", derandomize=True)
+_hypothesis_settings.load_profile("repeatable")

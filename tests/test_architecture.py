@@ -134,3 +134,37 @@ def test_importing_the_package_loads_no_physics():
                           "print(int('pymunk' in sys.modules), int('numba' in sys.modules))"],
                          capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["0", "0"]
+
+
+MAX_FUNCTION_LINES = 60
+
+
+def test_no_function_is_longer_than_sixty_lines_outside_compiled_kernels():
+    """A compiled kernel (numba's ``njit``) is one loop nest by design; anything else that
+    grows past a screen is split into named steps."""
+    long = []
+    for root in (PACKAGE, PACKAGE.parent / "tuning"):
+        for path in sorted(root.rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    kernel = any("jit" in ast.unparse(d) for d in node.decorator_list)
+                    lines = node.end_lineno - node.lineno + 1
+                    if lines > MAX_FUNCTION_LINES and not kernel:
+                        long.append(f"{path.relative_to(PACKAGE.parent)}:{node.name} ({lines})")
+    assert long == []
+
+
+def test_the_api_page_examples_run():
+    """docs/api.md's code blocks, as written, from the project root."""
+    import os
+    import re
+    root = PACKAGE.parent
+    blocks = re.findall(r"```python\n(.*?)```", (root / "docs" / "api.md").read_text(), flags=re.S)
+    assert len(blocks) >= 2
+    here = os.getcwd()
+    try:
+        os.chdir(root)
+        for code in blocks:
+            exec(compile(code, "docs/api.md", "exec"), {"__name__": "api_example"})
+    finally:
+        os.chdir(here)

@@ -120,3 +120,16 @@ def test_a_stale_temporary_is_removed_by_the_next_write(tmp_path):
     stale.write_bytes(b"half")
     atomic.write_bytes(tmp_path / "flight.mp4", b"whole")
     assert not stale.exists() and (tmp_path / "flight.mp4").read_bytes() == b"whole"
+
+
+def test_the_entry_point_is_a_real_process_that_refuses_in_one_line(tmp_path):
+    """`python -m fepf_pymunk` itself (the other command-line tests call ``main`` in this
+    process): a bad world is one line on stderr, exit 2, no traceback; a good one flies."""
+    from conftest import run_process, world_text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(world_text("[[uav]]\nstart = [1.0, 1.0]\n"))
+    proc = run_process("run", bad)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith(f"{bad}: ")
+    ok = run_process("validate", ROOT / "worlds" / "head-on.toml")
+    assert ok.returncode == 0 and "ok" in ok.stdout

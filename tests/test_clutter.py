@@ -178,6 +178,7 @@ def test_a_uav_whose_line_to_its_goal_meets_an_ellipse_does_not_use_it():
     assert len(blocking_users(away, pair, fepf.reach, fepf.threshold, passable=True)[0]) == 1
 
 
+@pytest.mark.slow
 def test_compare_over_a_folder_of_worlds_reports_and_resumes(tmp_path):
     folder = tmp_path / "worlds"
     folder.mkdir()

@@ -19,7 +19,7 @@ class CountingMap(SerialMap):
 
     def __call__(self, fn, items):
         items = list(items)
-        self.flown += [(t[0], t[1], t[2]) for t in items]
+        self.flown += [(t.controller, t.uavs, t.case) for t in items]
         return super().__call__(fn, items)
 
 

@@ -19,6 +19,7 @@ def random_genome(rng):
     return g
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["attractive", "repulsive"])
 def test_engine_agrees_with_scikit_fuzzy(which):
     rng = np.random.default_rng(2024 if which == "attractive" else 2025)

@@ -1,3 +1,4 @@
+import pytest
 """The Monte Carlo generator: valid, reproducible byte for byte, different for another seed."""
 
 import math
@@ -80,6 +81,7 @@ def test_paper_density_grows_the_region_with_sqrt_n():
     assert paper_obstacles(4) == paper_obstacles(14) == 6 and paper_obstacles(1000) == 429
 
 
+@pytest.mark.slow
 def test_thousand_uavs_at_the_papers_density_is_valid_and_deterministic(tmp_path):
     """The command line's 1,000-UAV world: loads, keeps the protocol's spacings, and the
     same seed gives the same bytes (the fast neighbour checks decide exactly as the

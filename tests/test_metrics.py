@@ -96,7 +96,7 @@ def test_a_new_metric_is_one_declaration(monkeypatch):
 
 
 def test_every_metric_has_a_unit_type_and_aggregation():
-    from fepf_pymunk.evaluation.compare import CSV_METRICS
+    from fepf_pymunk.evaluation.campaign import CSV_METRICS
     from fepf_pymunk.evaluation.metrics import METRIC, METRICS
     assert len({m.name for m in METRICS}) == len(METRICS)
     for m in METRICS:

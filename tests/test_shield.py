@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import qpsolvers   # the QP reference (the test extra)
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fepf_pymunk.controllers import make_controller
@@ -44,6 +44,7 @@ half_planes = st.lists(st.tuples(st.floats(-math.pi, math.pi), st.floats(-30, 10
 
 @settings(max_examples=300, deadline=None)
 @given(half_planes, st.tuples(st.floats(-40, 40), st.floats(-40, 40)))
+@example([(0.0, 0.0), (2.687245920424643, 2.0), (-0.45384857690689984, 0.0)], (0.0, 0.0))   # a far, narrow wedge
 def test_nearest_point_agrees_with_clarabel(planes, command):
     """Random half-planes (unit normals, offsets) and a command: the same answer as a real
     QP solver, or both find none."""
@@ -60,8 +61,9 @@ def test_nearest_point_agrees_with_clarabel(planes, command):
         assert tight is None or (g @ tight < b + 1e-5 - 1e-6).any(), "the reference found room with a margin"
         return
     assert (g @ ours >= b - FEASIBLE_TOL * (1 + np.abs(b))).all()
-    assert np.linalg.norm(ours - a) <= np.linalg.norm(ref - a) + QP_TOL
-    assert np.linalg.norm(ours - ref) <= 1e-2   # the optimum is unique (to the interior-point answer's accuracy)
+    scale = 1.0 + np.linalg.norm(ref - a)   # a nearly closed wedge puts the optimum thousands of m/s^2 away
+    assert np.linalg.norm(ours - a) <= np.linalg.norm(ref - a) + QP_TOL * scale
+    assert np.linalg.norm(ours - ref) <= 1e-2 * scale   # the optimum is unique (to the interior-point answer's accuracy)
 
 
 def test_nearest_point_with_no_room_says_so():

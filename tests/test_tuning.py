@@ -104,11 +104,27 @@ def test_failing_evaluation_is_penalised_not_fatal(monkeypatch):
     assert evaluate((np.full(25, np.nan), worlds, 2.0, Penalties())).error
 
 
+def run_ga(out, *extra) -> subprocess.CompletedProcess:
+    """``python -m tuning.ga`` in this process, through ``tuning.ga.main(argv)``."""
+    import contextlib
+    import io
+    from tuning.ga import main
+    argv = ga_command(out, *extra)[3:]
+    o, e = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(argv, code, o.getvalue(), e.getvalue())
+
+
 def ga_command(out, *extra):
     return [sys.executable, "-m", "tuning.ga", "--world", str(TINY), "--seed", "4", "--population", "5",
             "--generations", "4", "--workers", "1", "--quiet", "--out", str(out), *map(str, extra)]
 
 
+@pytest.mark.slow
 def test_kill_and_resume_equals_uninterrupted(tmp_path):
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
     whole = tmp_path / "whole.toml"
@@ -156,12 +172,12 @@ def test_output_file_flies_with_run_params(tmp_path):
 def test_bad_ga_options(tmp_path):
     for extra, field in ((["--threshold", "tau9"], "--threshold"), (["--crossover", "1.5"], "options"),
                          (["--penalty-threshold", "0.1"], "options"), (["--workers", "0"], "--workers")):
-        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
-                              timeout=120)
+        proc = run_ga(tmp_path / "x.toml", *extra)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_result(serial_run):
     distributed = pytest.importorskip("distributed")
     from fepf_pymunk.util.executors import DaskMap
@@ -169,6 +185,7 @@ def test_dask_local_cluster_gives_the_same_result(serial_run):
         assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
 
 
+@pytest.mark.slow
 def test_ga_renders_what_it_scores_and_a_resume_does_not_render_again(tmp_path):
     """--video: the final best genome on every training and validation world; --video-every
     N: the best of every N-th generation, named by generation and world; rendered through
@@ -218,6 +235,7 @@ def test_elitism_keeps_the_best_at_small_populations():
     assert GASettings(population=4, elitism=0.0).elite == 0
 
 
+@pytest.mark.slow
 def test_training_under_a_disturbance(tmp_path):
     """--disturbance LEVEL --noise-seeds K: every training world K times with seeds 1..K;
     the same result with one worker and two; the run's identity and provenance say so."""
@@ -238,8 +256,7 @@ def test_training_under_a_disturbance(tmp_path):
     worlds = disturbed([load_world(TINY)], argparse.Namespace(disturbance="severe", noise_seeds=3, out="x"))
     assert [w.disturbance.seed for w in worlds] == [1, 2, 3] and len({w.name for w in worlds}) == 3
     for extra, field in ((["--disturbance", "gale"], "--disturbance"), (["--noise-seeds", "3"], "--noise-seeds")):
-        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
-                              timeout=120)
+        proc = run_ga(tmp_path / "x.toml", *extra)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
 
 

@@ -225,7 +225,35 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
     identity = identity or {}
     mapper = mapper or make_map(1)
     repair = repair_for(design)
-    state = None
+    state, rng, pop = _start(checkpoint, resume, identity, seed, settings, include, repair)
+    every_world = [*world_paths, *validation_paths]
+    job = (worlds, threshold_m, penalties, design, time_weight, shield)   # what ``evaluate`` takes after a genome
+    bar = Progress(settings.generations, "GA", enabled=progress)
+    while True:
+        if state is not None:  # a generation has been evaluated: stop, or breed the next one
+            if state.generation + 1 >= settings.generations or state.stall >= settings.stall:
+                break
+            pop = next_generation(state.population, state.fitness, settings, rng, repair)
+        state = _generation(state, pop, mapper, job, validation)
+        state.rng_state = rng.bit_generator.state
+        generation = state.generation
+        if videos is not None and videos.every and generation % videos.every == 0:
+            _render(videos, generation, state.population[int(np.argmin(state.fitness))], every_world, design,
+                    threshold_m, mapper, state)
+        if checkpoint is not None:
+            atomic.write_text(checkpoint, state.to_json(identity))
+        bar.update(generation + 1, f"best {state.best_fitness:.1f} mean {state.logbook[-1]['mean']:.3g}")
+    bar.close()
+    if videos is not None:
+        _render(videos, "final", state.best_genome, every_world, design, threshold_m, mapper, state)
+        if checkpoint is not None:
+            atomic.write_text(checkpoint, state.to_json(identity))
+    return state
+
+
+def _start(checkpoint: Path | None, resume: bool, identity: dict, seed: int, settings: GASettings, include, repair):
+    """(state, generator, population): from the checkpoint with ``resume`` (its identity must
+    be this run's), else generation 0's random genomes (``include`` first)."""
     if resume and checkpoint is not None and checkpoint.exists():
         state, saved = RunState.from_json(checkpoint.read_text())
         if saved != identity:
@@ -234,71 +262,56 @@ def run(worlds, threshold_m: float, seed: int, settings: GASettings = GASettings
                                                           "differ); remove it or name another --checkpoint")
         rng = np.random.default_rng()
         rng.bit_generator.state = state.rng_state
+        return state, rng, None
+    rng = np.random.default_rng(seed)
+    pop = np.array([repair(random_genome(rng)) for _ in range(settings.population)])
+    for slot, g in enumerate(include[:settings.population]):
+        pop[slot] = repair(check_genome(g))
+    return None, rng, pop
+
+
+def _generation(state: RunState | None, pop: np.ndarray, mapper, job: tuple, validation) -> RunState:
+    """Score a generation (each genome not seen before, once, through ``mapper``), log it and
+    keep the best; the best is also flown on the ``validation`` worlds (never selected on)."""
+    t0 = time.perf_counter()
+    keys = [_key(g) for g in pop]
+    cache = state.cache if state is not None else {}
+    todo = [i for i, k in enumerate(keys) if k not in cache]
+    todo_unique = list(dict.fromkeys(keys[i] for i in todo))
+    genome_of = {keys[i]: pop[i] for i in todo}
+    scores = mapper(evaluate, [(genome_of[k], *job) for k in todo_unique])
+    errors = state.errors if state is not None else []
+    details = state.scores if state is not None else {}
+    for k, score in zip(todo_unique, scores):
+        cache[k] = score.fitness
+        details[k] = asdict(score)
+        if score.error:
+            errors.append({"genome": genome_of[k].tolist(), "error": score.error})
+    fitness = np.array([cache[k] for k in keys])
+    generation = 0 if state is None else state.generation + 1
+    best_i = int(np.argmin(fitness))
+    row = {"generation": generation, "best": float(fitness.min()), "mean": float(fitness.mean()),
+           "worst": float(fitness.max()), "evaluations": len(todo_unique),
+           "seconds": round(time.perf_counter() - t0, 3)}
+    best = details.get(keys[best_i], {})
+    row.update({f"best_{k}": best.get(k) for k in LOG_SCORE_FIELDS})
+    if state is None:
+        state = RunState(generation, pop, fitness, {}, [row], pop[best_i].copy(), float(fitness[best_i]),
+                         {}, 0, cache, errors, details)
+        improved = True
     else:
-        rng = np.random.default_rng(seed)
-        pop = np.array([repair(random_genome(rng)) for _ in range(settings.population)])
-        for slot, g in enumerate(include[:settings.population]):
-            pop[slot] = repair(check_genome(g))
-    every_world = [*world_paths, *validation_paths]
-    bar = Progress(settings.generations, "GA", enabled=progress)
-    while True:
-        if state is not None:  # a generation has been evaluated: stop, or breed the next one
-            if state.generation + 1 >= settings.generations or state.stall >= settings.stall:
-                break
-            pop = next_generation(state.population, state.fitness, settings, rng, repair)
-        t0 = time.perf_counter()
-        keys = [_key(g) for g in pop]
-        cache = state.cache if state is not None else {}
-        todo = [i for i, k in enumerate(keys) if k not in cache]
-        todo_unique = list(dict.fromkeys(keys[i] for i in todo))
-        genome_of = {keys[i]: pop[i] for i in todo}
-        scores = mapper(evaluate, [(genome_of[k], worlds, threshold_m, penalties, design, time_weight, shield)
-                                   for k in todo_unique])
-        errors = state.errors if state is not None else []
-        details = state.scores if state is not None else {}
-        for k, score in zip(todo_unique, scores):
-            cache[k] = score.fitness
-            details[k] = asdict(score)
-            if score.error:
-                errors.append({"genome": genome_of[k].tolist(), "error": score.error})
-        fitness = np.array([cache[k] for k in keys])
-        generation = 0 if state is None else state.generation + 1
-        best_i = int(np.argmin(fitness))
-        row = {"generation": generation, "best": float(fitness.min()), "mean": float(fitness.mean()),
-               "worst": float(fitness.max()), "evaluations": len(todo_unique),
-               "seconds": round(time.perf_counter() - t0, 3)}
-        best = details.get(keys[best_i], {})
-        row.update({f"best_{k}": best.get(k) for k in LOG_SCORE_FIELDS})
-        if state is None:
-            state = RunState(generation, pop, fitness, {}, [row], pop[best_i].copy(), float(fitness[best_i]),
-                             {}, 0, cache, errors, details)
-            improved = True
-        else:
-            improved = fitness[best_i] < state.best_fitness
-            state.generation, state.population, state.fitness = generation, pop, fitness
-            state.logbook.append(row)
-            state.stall = 0 if improved else state.stall + 1
-        if improved:
-            state.best_genome, state.best_fitness = pop[best_i].copy(), float(fitness[best_i])
-            state.best_score = details.get(keys[best_i], {})
-        if validation:
-            if keys[best_i] not in state.validation:
-                state.validation[keys[best_i]] = asdict(mapper(evaluate, [(pop[best_i], validation, threshold_m,
-                                                                           penalties, design, time_weight,
-                                                                           shield)])[0])
-            v = state.validation[keys[best_i]]
-            row.update({f"val_{k}": v.get(k) for k in ("fitness", *LOG_SCORE_FIELDS)})
-        state.rng_state = rng.bit_generator.state
-        if videos is not None and videos.every and generation % videos.every == 0:
-            _render(videos, generation, pop[best_i], every_world, design, threshold_m, mapper, state)
-        if checkpoint is not None:
-            atomic.write_text(checkpoint, state.to_json(identity))
-        bar.update(generation + 1, f"best {state.best_fitness:.1f} mean {row['mean']:.3g}")
-    bar.close()
-    if videos is not None:
-        _render(videos, "final", state.best_genome, every_world, design, threshold_m, mapper, state)
-        if checkpoint is not None:
-            atomic.write_text(checkpoint, state.to_json(identity))
+        improved = fitness[best_i] < state.best_fitness
+        state.generation, state.population, state.fitness = generation, pop, fitness
+        state.logbook.append(row)
+        state.stall = 0 if improved else state.stall + 1
+    if improved:
+        state.best_genome, state.best_fitness = pop[best_i].copy(), float(fitness[best_i])
+        state.best_score = details.get(keys[best_i], {})
+    if validation:
+        if keys[best_i] not in state.validation:
+            state.validation[keys[best_i]] = asdict(mapper(evaluate, [(pop[best_i], validation, *job[1:])])[0])
+        v = state.validation[keys[best_i]]
+        row.update({f"val_{k}": v.get(k) for k in ("fitness", *LOG_SCORE_FIELDS)})
     return state
 
 
@@ -396,14 +409,7 @@ def _main(args) -> int:
     except ValueError:
         raise InputError(args.out, "--threshold", f"must be tau1, tau2 or a positive number of metres, "
                                                   f"got {args.threshold!r}") from None
-    base = DESIGNS[args.design]
-    try:
-        design = Design(base.repulsive_max if args.repulsive_max is None else args.repulsive_max,
-                        base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on",
-                        base.goal_fade if args.goal_fade is None else args.goal_fade == "on",
-                        base.close_floor if args.close_floor is None else args.close_floor)
-    except ValueError as exc:
-        raise InputError(args.out, "--repulsive-max", str(exc)) from None
+    design = _design_of(args)
     time_weight = DESIGN_TIME_WEIGHT[args.design] if args.time_weight is None else args.time_weight
     if not (math.isfinite(time_weight) and time_weight >= 0):
         raise InputError(args.out, "--time-weight", f"must be a number >= 0, got {time_weight}")
@@ -418,25 +424,8 @@ def _main(args) -> int:
     check_workers(args.workers, args.out)   # the command line's own checks (2**63 - 1 the largest seed)
     check_seed(args.seed, args.out)
     include = [load_params(p).genome for p in args.include]
-    checkpoint = Path(args.checkpoint or out.with_suffix(".checkpoint.json"))
-    if checkpoint.exists() and not args.resume:
-        raise InputError(str(checkpoint), "--resume", "a checkpoint of an earlier run is here: pass --resume to "
-                                                      "continue it, or remove it (or name another --checkpoint)")
-    if args.resume and not checkpoint.is_file():
-        raise InputError(str(checkpoint), "--resume", "no checkpoint to resume from (drop --resume to start afresh)")
-    for target, flag in ((out, "--out"), (checkpoint, "--checkpoint"), (out.with_suffix(".log.csv"), "--out"),
-                         (out.with_suffix(".convergence.png"), "--out")):
-        atomic.check_target(target, flag)
-    if args.video is not None:
-        atomic.check_target(args.video, "--video", folder=True)
-    identity = {"worlds": [str(w) for w in args.world], "threshold": args.threshold, "seed": args.seed,
-                "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
-    if design != Design() or time_weight or args.validate:  # runs of the paper design keep their old identity
-        identity.update({"design": asdict(design), "time_weight": time_weight, "validate": list(args.validate)})
-    if args.disturbance is not None:
-        identity.update({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds})
-    if args.shield:   # runs without the filter keep their old identity
-        identity["shield"] = True
+    checkpoint = _checked_targets(args, out)
+    identity = _identity(args, settings, penalties, design, time_weight)
     videos = Videos(args.video, args.video_every) if args.video is not None else None
     mapper = mapper_for(args.workers, args.dask_scheduler, args.out)
     try:
@@ -450,7 +439,63 @@ def _main(args) -> int:
     write_csv(state.logbook, log_csv)
     plot_convergence(state.logbook, plot, f"GA on {len(args.world)} worlds, threshold {args.threshold}, "
                                           f"seed {args.seed}, design {args.design}")
-    provenance = {
+    provenance = _provenance(args, state, settings, penalties, design, time_weight)
+    assert state.best_genome is not None  # every run evaluates generation 0
+    if len(state.errors) >= provenance["evaluations"]:
+        raise InputError(args.out, "--world", f"every one of the {provenance['evaluations']} evaluations failed "
+                                              f"(first: {state.errors[0]['error']}); no parameter file written")
+    atomic.write_text(out, format_params(state.best_genome, threshold, provenance, design=design))
+    print(f"best fitness {state.best_fitness:.2f} after {state.generation + 1} generations "
+          f"({provenance['evaluations']} evaluations); wrote {out}, {log_csv}, {plot}")
+    return 0
+
+
+def _design_of(args) -> Design:
+    """--design and the options that change one of its fields."""
+    base = DESIGNS[args.design]
+    try:
+        return Design(base.repulsive_max if args.repulsive_max is None else args.repulsive_max,
+                      base.monotone_rules if args.monotone_rules is None else args.monotone_rules == "on",
+                      base.goal_fade if args.goal_fade is None else args.goal_fade == "on",
+                      base.close_floor if args.close_floor is None else args.close_floor)
+    except ValueError as exc:
+        raise InputError(args.out, "--repulsive-max", str(exc)) from None
+
+
+def _checked_targets(args, out: Path) -> Path:
+    """The checkpoint (--checkpoint, else next to --out), --resume against it, and every
+    file and folder the run will write: refused before the first flight."""
+    checkpoint = Path(args.checkpoint or out.with_suffix(".checkpoint.json"))
+    if checkpoint.exists() and not args.resume:
+        raise InputError(str(checkpoint), "--resume", "a checkpoint of an earlier run is here: pass --resume to "
+                                                      "continue it, or remove it (or name another --checkpoint)")
+    if args.resume and not checkpoint.is_file():
+        raise InputError(str(checkpoint), "--resume", "no checkpoint to resume from (drop --resume to start afresh)")
+    for target, flag in ((out, "--out"), (checkpoint, "--checkpoint"), (out.with_suffix(".log.csv"), "--out"),
+                         (out.with_suffix(".convergence.png"), "--out")):
+        atomic.check_target(target, flag)
+    if args.video is not None:
+        atomic.check_target(args.video, "--video", folder=True)
+    return checkpoint
+
+
+def _identity(args, settings: GASettings, penalties: Penalties, design: Design, time_weight: float) -> dict:
+    """What a checkpoint must match to be resumed by this run."""
+    identity = {"worlds": [str(w) for w in args.world], "threshold": args.threshold, "seed": args.seed,
+                "settings": asdict(settings), "penalties": asdict(penalties), "include": args.include}
+    if design != Design() or time_weight or args.validate:  # runs of the paper design keep their old identity
+        identity.update({"design": asdict(design), "time_weight": time_weight, "validate": list(args.validate)})
+    if args.disturbance is not None:
+        identity.update({"disturbance": args.disturbance, "noise_seeds": args.noise_seeds})
+    if args.shield:   # runs without the filter keep their old identity
+        identity["shield"] = True
+    return identity
+
+
+def _provenance(args, state: RunState, settings: GASettings, penalties: Penalties, design: Design,
+                time_weight: float) -> dict:
+    """The parameter file's [provenance]: how it was made."""
+    return {
         "method": "genetic algorithm (python -m tuning.ga)",
         "worlds": [str(w) for w in args.world],
         "validation_worlds": list(args.validate),
@@ -478,14 +523,6 @@ def _main(args) -> int:
         "date": _dt.date.today().isoformat(),
         "version": __version__,
     }
-    assert state.best_genome is not None  # every run evaluates generation 0
-    if len(state.errors) >= provenance["evaluations"]:
-        raise InputError(args.out, "--world", f"every one of the {provenance['evaluations']} evaluations failed "
-                                              f"(first: {state.errors[0]['error']}); no parameter file written")
-    atomic.write_text(out, format_params(state.best_genome, threshold, provenance, design=design))
-    print(f"best fitness {state.best_fitness:.2f} after {state.generation + 1} generations "
-          f"({provenance['evaluations']} evaluations); wrote {out}, {log_csv}, {plot}")
-    return 0
 
 
 if __name__ == "__main__":

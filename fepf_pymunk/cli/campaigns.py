@@ -11,10 +11,10 @@ from fepf_pymunk.util.errors import InputError
 def _cmd_compare(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.evaluation.compare import PAPER, run_compare
-    from fepf_pymunk.evaluation.metrics import summarize
+    from fepf_pymunk import summarize
     from fepf_pymunk.world.paperworlds import shapes_world
     from fepf_pymunk.evaluation.report import write_report
-    from fepf_pymunk.simulation.flight import fly
+    from fepf_pymunk import fly
     atomic.check_target(args.out, "--out", folder=True)
     check_workers(args.workers, args.out)
     check_seed(args.seed, args.out)
@@ -65,7 +65,7 @@ def _compare_worlds(args, controllers, out) -> int:
     if not routes or bad:
         raise InputError(args.out, "--routes", f"routes are {', '.join(ROUTES)}, got {args.routes!r}")
     files = world_files(args.worlds)
-    from fepf_pymunk.world.spec import load_world
+    from fepf_pymunk import load_world
     for f in files:   # every file is checked before anything flies
         load_world(f)
     mapper = mapper_for(args.workers, args.dask_scheduler, args.out)
@@ -82,7 +82,7 @@ def _compare_worlds(args, controllers, out) -> int:
 
 def _sweep(args, controllers, uavs, cases, seed, out) -> int:
     """compare --disturbance: the robustness sweep (fepf_pymunk/evaluation/sweep.py)."""
-    from fepf_pymunk.world.air import LEVELS
+    from fepf_pymunk import LEVELS
     from fepf_pymunk.evaluation.sweep import CSV_NAME, run_sweep, write_report
     levels = comma_list(args.disturbance)
     bad = [lv for lv in levels if lv not in LEVELS]
@@ -106,7 +106,8 @@ def _sweep(args, controllers, uavs, cases, seed, out) -> int:
 def _cmd_contacts(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.evaluation.compare import case_path, read_rows
-    from fepf_pymunk.evaluation.contacts import fly_case_contacts, summary, write_rows
+    from fepf_pymunk.evaluation.campaign import Case, case_contacts
+    from fepf_pymunk.evaluation.contacts import summary, write_rows
     atomic.check_target(args.out, "--out", suffixes=(".csv",))
     check_workers(args.workers, args.out)
     folder = Path(args.folder)
@@ -115,10 +116,11 @@ def _cmd_contacts(args) -> int:
         raise InputError(str(csv_path), "cases.csv", "no comparison here: run `compare --out` into this folder first")
     wanted = controller_names(args.controllers, str(csv_path), "--controllers")
     rows = [r for r in read_rows(csv_path) if r["controller"] in wanted and r["contacts"] > 0]
-    tasks = [(r["controller"], r["uavs"], r["case"], str(case_path(folder, r["uavs"], r["case"]))) for r in rows]
+    tasks = [Case(r["controller"], r["uavs"], r["case"], (r["seed"] - r["uavs"] * 1_000 - r["case"]) // 1_000_000,
+                  str(case_path(folder, r["uavs"], r["case"]))) for r in rows]   # the campaign's seed, as flown
     mapper = mapper_for(args.workers, None, args.out)
     try:
-        found = [row for batch in mapper(fly_case_contacts, tasks) for row in batch]
+        found = [row for batch in mapper(case_contacts, tasks) for row in batch]
     finally:
         mapper.close()
     write_rows(Path(args.out), found)
@@ -130,7 +132,7 @@ def _cmd_contacts(args) -> int:
 def _cmd_matrix(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.evaluation.matrix import fly_matrix, markdown
-    from fepf_pymunk.world.spec import load_world
+    from fepf_pymunk import load_world
     atomic.check_target(args.out, "--out")
     worlds = [load_world(p) for p in args.worlds]
     names = controller_names(args.controllers, args.worlds[0], "--controllers")

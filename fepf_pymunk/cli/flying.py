@@ -10,13 +10,28 @@ from fepf_pymunk.util.errors import InputError
 
 
 def _cmd_run(args) -> int:
+    plan = _run_plan(args)
+    flights, summaries = _fly_all(args, plan)
+    _write_outputs(args, plan, flights, summaries)
+    return 0
+
+
+class _RunPlan:
+    """What `run` will do, every option checked before anything flies."""
+
+    def __init__(self, world, names: list[str], tunable: tuple[str, ...], budget, video, snapshot_path,
+                 snapshot_t, follow: int | None):
+        self.world, self.names, self.tunable, self.budget, self.video = world, names, tunable, budget, video
+        self.snapshot_path, self.snapshot_t, self.follow = snapshot_path, snapshot_t, follow
+
+
+def _run_plan(args) -> _RunPlan:
+    """Every output target, the world, the seed, the controllers, the pictures' options and
+    the flight's budget, checked in that order (bad input never costs a flight)."""
+    from fepf_pymunk import load_world
+    from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.util import atomic
-    from fepf_pymunk.evaluation.metrics import summarize, table
-    from fepf_pymunk.simulation.flight import fly
-    from fepf_pymunk.world.spec import load_world
-
-    from fepf_pymunk.world.limits import Budget
-
+    from fepf_pymunk.world.limits import Budget, check_budget
     for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
                                    (args.video, "--video", (".mp4",))):
         atomic.check_target(target, flag, suffixes=suffixes)
@@ -26,46 +41,60 @@ def _cmd_run(args) -> int:
         raise InputError(args.world, "--record-every", f"must be a whole number of steps >= 1, got {args.record_every}")
     flag = "--compare" if args.compare is not None else "--controller"
     names = controller_names(args.compare if args.compare is not None else args.controller, args.world, flag,
-                              "on" if args.shield else None)
-    from fepf_pymunk.simulation.shield import SUFFIX
+                             "on" if args.shield else None)
     tunable = ("fepf", "fepf" + SUFFIX)   # the FEPF a parameter file sets, with or without the filter
     if args.params is not None and not set(tunable) & set(names):
         raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
                                                   f"--controller fepf only, not {', '.join(names)}")
-    if args.follow is not None and not (args.video or args.snapshot or args.plot):
-        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot or --plot too")
-    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
-        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
-                                                    f"{', '.join(u.name for u in world.uavs)})")
+    follow = _follow(args, world)
     if args.zoom is not None and not args.snapshot:
         raise InputError(args.world, "--zoom", "sets the --snapshot's view: give --snapshot too")
     if args.params is not None:
         from fepf_pymunk.fuzzy.params import load_params
         load_params(args.params)  # a bad file is refused before anything flies
     budget = Budget.lifted() if args.lift_limits else Budget()
-    from fepf_pymunk.world.limits import check_budget
     check_budget(world, record_every=args.record_every, budget=budget)
     video = _video_settings(args, world)
     snapshot_path, snapshot_t = _snapshot(args, world)
+    return _RunPlan(world, names, tunable, budget, video, snapshot_path, snapshot_t, follow)
+
+
+def _follow(args, world) -> int | None:
+    """--follow UAV: its index, checked once for the video, the snapshot and the plot."""
+    if args.follow is None:
+        return None
+    if not (args.video or args.snapshot or args.plot):
+        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot or --plot too")
+    names = [u.name for u in world.uavs]
+    if args.follow not in names:
+        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from {', '.join(names)})")
+    return names.index(args.follow)
+
+
+def _fly_all(args, plan: _RunPlan) -> tuple[list, list[dict]]:
+    """Each controller's flight and its table; the first one watched for the pictures or
+    --explain (printed after the tables)."""
+    from fepf_pymunk import fly, summarize
+    from fepf_pymunk.evaluation.metrics import table
+    world = plan.world
     flights: list = []
     summaries: list[dict] = []
     explaining = None
-    for name in names:
-        controller = build_controller(name, world, args.params if name in tunable else None)
+    for name in plan.names:
+        controller = build_controller(name, world, args.params if name in plan.tunable else None)
         watch = None
         if args.explain and not flights:
             from fepf_pymunk.controllers.explain import explain_request
             watch = explaining = explain_request(controller, world, args.explain)
-        elif (video is not None or args.snapshot) and not flights:  # the pictures show the first flight
+        elif (plan.video is not None or args.snapshot) and not flights:  # the pictures show the first flight
             from fepf_pymunk.simulation.flight import Watch
-            follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
-            watch = Watch(follow=follow, start=0.0 if video is not None else snapshot_t)
-        flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=budget,
+            watch = Watch(follow=plan.follow, start=0.0 if plan.video is not None else plan.snapshot_t)
+        flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=plan.budget,
                      progress=not args.quiet, watch=watch)
         flights.append(flight)
         summaries.append(summarize(flight))
         print(table(summaries[-1]))
-        if len(names) > 1:
+        if len(plan.names) > 1:
             print()
     if explaining is not None:
         from fepf_pymunk.controllers.explain import format_explanation
@@ -73,25 +102,30 @@ def _cmd_run(args) -> int:
         print()
         print(format_explanation(rules, world) if rules else
               f"--explain: the run ended before t = {explaining.start:g} s or the UAV had parked")
+    return flights, summaries
+
+
+def _write_outputs(args, plan: _RunPlan, flights: list, summaries: list[dict]) -> None:
+    """The JSON summary, the plot, the snapshot and the video (each written atomically)."""
+    from fepf_pymunk.util import atomic
     if args.json:
-        payload = summaries[0] if len(summaries) == 1 else {"world": world.name, "runs": summaries}
+        payload = summaries[0] if len(summaries) == 1 else {"world": plan.world.name, "runs": summaries}
         atomic.write_text(args.json, json.dumps(payload, indent=2) + "\n")
         print(f"wrote {args.json}")
     if args.plot:
         from fepf_pymunk.render.plots import plot_trajectories
-        follow = [u.name for u in world.uavs].index(args.follow) if args.follow is not None else None
-        plot_trajectories(flights, args.plot, follow=follow)
+        plot_trajectories(flights, args.plot, follow=plan.follow)
         print(f"wrote {args.plot}")
     if args.snapshot:
         from fepf_pymunk.render.video import VideoSettings, render_snapshot
-        render_snapshot(flights[0], snapshot_path, snapshot_t, VideoSettings(width=args.width, follow=args.follow),
-                        zoom_m=args.zoom)
-        print(f"wrote {snapshot_path} (t = {snapshot_t:g} s)")
-    if video is not None:
+        render_snapshot(flights[0], plan.snapshot_path, plan.snapshot_t,
+                        VideoSettings(width=args.width, follow=args.follow), zoom_m=args.zoom)
+        print(f"wrote {plan.snapshot_path} (t = {plan.snapshot_t:g} s)")
+    if plan.video is not None:
         from fepf_pymunk.render.video import render_video
+        video = plan.video
         frames = render_video(flights[0], args.video, video)
         print(f"wrote {args.video} ({frames} frames, {video.width} px wide, {video.fps} fps, x{video.speedup:g})")
-    return 0
 
 
 def _snapshot(args, world):
@@ -107,8 +141,6 @@ def _snapshot(args, world):
     t = moment(when, world, args.snapshot, "--snapshot")
     if args.zoom is not None and not args.zoom > 0:
         raise InputError(args.snapshot, "--zoom", f"must be > 0 m, got {args.zoom}")
-    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
-        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r}")
     return path, t
 
 
@@ -119,9 +151,6 @@ def _video_settings(args, world):
     from fepf_pymunk.render.video import VideoSettings
     if Path(args.video).suffix.lower() != ".mp4":
         raise InputError(args.video, "--video", "the video is H.264 MP4: name it *.mp4")
-    if args.follow is not None and args.follow not in [u.name for u in world.uavs]:
-        raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from "
-                                                    f"{', '.join(u.name for u in world.uavs)})")
     from fepf_pymunk.render.video import MAX_FRAMES
     try:
         settings = VideoSettings(width=args.width, fps=args.fps, speedup=args.speedup, follow=args.follow,
@@ -155,7 +184,7 @@ def _cmd_explain(args) -> int:
 def _cmd_picture(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.render.plots import plot_world
-    from fepf_pymunk.world.spec import load_world
+    from fepf_pymunk import load_world
     atomic.check_target(args.out, "--out", suffixes=(".png",))
     plot_world(load_world(args.world), args.out)
     print(f"wrote {args.out}")

@@ -153,7 +153,7 @@ def with_reading(world, args):
 
 def build_controller(name, world, params=None):
     """A controller by name; a bad name is bad input like a bad file."""
-    from fepf_pymunk.controllers import make_controller
+    from fepf_pymunk import make_controller
     try:
         return make_controller(name, world, params=params)
     except ValueError as exc:

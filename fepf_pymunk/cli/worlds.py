@@ -15,7 +15,7 @@ MAX_MAP_SIDE = 4096  # cells: the largest generated or imported map side
 
 def _cmd_validate(args) -> int:
     from fepf_pymunk.world.limits import check_budget
-    from fepf_pymunk.world.spec import load_world
+    from fepf_pymunk import load_world
     bad = 0
     for path in args.files:
         try:
@@ -38,9 +38,10 @@ def _cmd_generate(args) -> int:
         if getattr(args, flag) is not None:
             raise InputError(args.out, f"--{flag}", "shapes a generated clutter layout: give --layout too")
 
-    from fepf_pymunk.world.generator import GeneratorSettings, generate, paper_obstacles
-    from fepf_pymunk.world.spec import parse_world
-    from fepf_pymunk.world.writing import format_world
+    from fepf_pymunk import generate
+    from fepf_pymunk.world.generator import GeneratorSettings, paper_obstacles
+    from fepf_pymunk import parse_world
+    from fepf_pymunk import format_world
     import tomllib
     atomic.check_target(args.out, "--out", suffixes=(".toml",))
     check_seed(args.seed, args.out)
@@ -69,7 +70,8 @@ def _cmd_generate(args) -> int:
 def _generate_layout(args) -> int:
     """generate --layout: rooms, mazes, city blocks, warehouses, forests, random cells (clutter.py)."""
     from fepf_pymunk.util import atomic
-    from fepf_pymunk.world.layouts import LAYOUTS, Layout, generate_layout
+    from fepf_pymunk import generate_layout
+    from fepf_pymunk.world.layouts import LAYOUTS, Layout
     atomic.check_target(args.out, "--out", suffixes=(".toml",))
     check_seed(args.seed, args.out)
     if args.layout not in LAYOUTS:

@@ -91,75 +91,82 @@ def find_interactions(obs: Observation, reach: float, *, threshold: float = 0.0,
     clearance is below ``reach`` [m], in a canonical order (so sums are bit-reproducible)."""
     act = np.flatnonzero(obs.active)
     pos = obs.positions
-    heading, speed = headings(obs)
     r = obs.radii
     r_max = float(r[act].max()) if len(act) else 0.0
-    obstacles = obs.obstacles
-    small = len(act) * max(len(act), len(obstacles)) <= DENSE_PAIRS
+    small = len(act) * max(len(act), len(obs.obstacles)) <= DENSE_PAIRS
     tree = cKDTree(pos[act]) if len(act) and not small else None
-
-    parts_i, parts_j, parts_k, parts_d, parts_p = [], [], [], [], []
-    # UAV-UAV: centre distance below reach + both radii, both directions
+    parts: list[tuple] = []   # (i, j, kind, clearance, the point pushed away from), in this order
     if len(act) > 1:
-        if small:  # a few UAVs: every pair, no tree
-            pairs = _all_pairs(len(act))
-        else:
-            assert tree is not None
-            pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
-        if len(pairs):
-            i, j = act[pairs[:, 0]], act[pairs[:, 1]]
-            i, j = np.concatenate([i, j]), np.concatenate([j, i])
-            centre = norm2(pos[j] - pos[i])
-            d = centre - r[i] - r[j]
-            keep = d < reach
-            if obs.sensing_range < math.inf:  # other UAVs beyond the sensing range are not seen
-                keep &= centre <= obs.sensing_range
-            parts_i.append(i[keep]); parts_j.append(j[keep]); parts_k.append(np.full(keep.sum(), KIND_UAV))
-            parts_d.append(d[keep]); parts_p.append(pos[j[keep]])
-    # UAV-static: enclosing circles within reach, then the exact hull distance
-    if len(act) and len(obstacles):
-        if small:
-            i, k = np.repeat(act, len(obstacles)), np.tile(np.arange(len(obstacles)), len(act))
-            centre_gap = norm2(pos[i] - obstacles.bound_center[k])
-        else:
-            assert tree is not None
-            sdm = tree.sparse_distance_matrix(obstacles.bound_tree,
-                                              reach + r_max + float(obstacles.bound_radius.max()), output_type="ndarray")
-            i, k, centre_gap = act[sdm["i"]], sdm["j"].astype(int), sdm["v"]
-        near = centre_gap - obstacles.bound_radius[k] - r[i] < reach
-        i, k = i[near], k[near]
-        surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
-        d = surf - r[i]
-        # a merged ellipse reaches beyond both enclosing circles: it can be in reach when no
-        # single obstacle is, so blocking is decided even when no candidate pair was found
-        if blocking:
-            i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking, passable)
-            if extra is not None:
-                ei, ek, ed, ep = extra
-                parts_i.append(ei); parts_j.append(ek); parts_k.append(np.full(len(ei), KIND_MERGED))
-                parts_d.append(ed); parts_p.append(ep)
-        keep = d < reach
-        parts_i.append(i[keep]); parts_j.append(k[keep]); parts_k.append(np.full(keep.sum(), KIND_STATIC))
-        parts_d.append(d[keep]); parts_p.append(point[keep])
-
-    if not parts_i:
+        _uav_parts(obs, act, r_max, reach, small, tree, parts)
+    if len(act) and len(obs.obstacles):
+        _static_parts(obs, act, r_max, reach, small, tree, threshold, blocking, passable, parts)
+    if not parts:
         empty = np.zeros(0)
         return Interactions(empty.astype(int), empty.astype(int), empty.astype(int), empty,
                             np.zeros((0, 2)), empty, empty)
-    i = np.concatenate(parts_i)
-    j = np.concatenate(parts_j)
-    kind = np.concatenate(parts_k)
-    clearance = np.concatenate(parts_d)
-    target = np.concatenate(parts_p)
+    i, j, kind, clearance, target = (np.concatenate(column) for column in zip(*parts))
     order = np.lexsort((j, kind, i))
     i, j, kind, clearance, target = i[order], j[order], kind[order], clearance[order], target[order]
+    return _sides(obs, i, j, kind, clearance, target)
 
+
+def _uav_parts(obs: Observation, act: np.ndarray, r_max: float, reach: float, small: bool, tree, parts: list) -> None:
+    """UAV-UAV: centre distance below reach + both radii, both directions."""
+    pos, r = obs.positions, obs.radii
+    if small:  # a few UAVs: every pair, no tree
+        pairs = _all_pairs(len(act))
+    else:
+        assert tree is not None
+        pairs = tree.query_pairs(reach + 2 * r_max, output_type="ndarray")
+    if len(pairs):
+        i, j = act[pairs[:, 0]], act[pairs[:, 1]]
+        i, j = np.concatenate([i, j]), np.concatenate([j, i])
+        centre = norm2(pos[j] - pos[i])
+        d = centre - r[i] - r[j]
+        keep = d < reach
+        if obs.sensing_range < math.inf:  # other UAVs beyond the sensing range are not seen
+            keep &= centre <= obs.sensing_range
+        parts.append((i[keep], j[keep], np.full(keep.sum(), KIND_UAV), d[keep], pos[j[keep]]))
+
+
+def _static_parts(obs: Observation, act: np.ndarray, r_max: float, reach: float, small: bool, tree,
+                  threshold: float, blocking: tuple[BlockingPair, ...], passable: bool, parts: list) -> None:
+    """UAV-static: enclosing circles within reach, then the exact hull distance (and the
+    merged ellipses of ``blocking``)."""
+    pos, r, obstacles = obs.positions, obs.radii, obs.obstacles
+    if small:
+        i, k = np.repeat(act, len(obstacles)), np.tile(np.arange(len(obstacles)), len(act))
+        centre_gap = norm2(pos[i] - obstacles.bound_center[k])
+    else:
+        assert tree is not None
+        sdm = tree.sparse_distance_matrix(obstacles.bound_tree,
+                                          reach + r_max + float(obstacles.bound_radius.max()), output_type="ndarray")
+        i, k, centre_gap = act[sdm["i"]], sdm["j"].astype(int), sdm["v"]
+    near = centre_gap - obstacles.bound_radius[k] - r[i] < reach
+    i, k = i[near], k[near]
+    surf, point = obstacles.surface_pairs(pos[i], k, hull=True)
+    d = surf - r[i]
+    # a merged ellipse reaches beyond both enclosing circles: it can be in reach when no
+    # single obstacle is, so blocking is decided even when no candidate pair was found
+    if blocking:
+        i, k, d, point, extra = _apply_blocking(obs, i, k, d, point, reach, threshold, blocking, passable)
+        if extra is not None:
+            ei, ek, ed, ep = extra
+            parts.append((ei, ek, np.full(len(ei), KIND_MERGED), ed, ep))
+    keep = d < reach
+    parts.append((i[keep], k[keep], np.full(keep.sum(), KIND_STATIC), d[keep], point[keep]))
+
+
+def _sides(obs: Observation, i, j, kind, clearance, target) -> Interactions:
+    """Which way round each obstacle (Algorithm 1: the faster of the two decides)."""
+    pos, r = obs.positions, obs.radii
+    heading, speed = headings(obs)
     toward, _ = unit(target - pos[i])
     # a UAV inside a hull (only possible in a concave notch) is pushed out through the nearest side
     toward = np.where((clearance < -r[i])[:, None], -toward, toward)
     gamma_i = signed_angle(heading[i], toward)
     angdiff = np.abs(gamma_i)
-    # Algorithm 1: the faster of the two decides; static obstacles have speed 0
+    # static obstacles have speed 0
     is_uav = kind == KIND_UAV
     speed_j = np.where(is_uav, speed[np.where(is_uav, j, 0)], 0.0)
     gamma_j = np.where(is_uav, signed_angle(heading[np.where(is_uav, j, 0)], -toward), 0.0)

@@ -13,7 +13,6 @@ finished (controller, case) pairs again.
 from __future__ import annotations
 
 import csv
-import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,9 +20,9 @@ from pathlib import Path
 from fepf_pymunk.util import atomic
 from fepf_pymunk.util.errors import InputError
 from fepf_pymunk.world.generator import generate
-from fepf_pymunk.util.progress import Progress
 from fepf_pymunk.world.spec import load_world, parse_world
 from fepf_pymunk.world.writing import format_world
+from fepf_pymunk.evaluation.campaign import BATCH_FLIGHTS, CSV_METRICS, Case, case_seed, run_campaign
 
 @dataclass(frozen=True)
 class Protocol:
@@ -37,17 +36,8 @@ class Protocol:
 
 PAPER = Protocol(controllers=("epf", "fepf1", "fepf2"), uavs=(4, 6, 8, 10, 12, 14), cases=100, seed=0)
 OBSTACLES_PER_CASE = 6
-# the metrics (metrics.METRICS, by name) each row carries, between the case's identity and its wall time
-CSV_METRICS = ("total_path_length_m", "min_separation_m", "contacts", "threshold_violations", "all_arrived", "arrived",
-               "makespan_s", "flowtime_s", "sim_time_s")
 COLUMNS = ("controller", "uavs", "case", "seed", *CSV_METRICS, "wall_seconds")
 CSV_NAME = "cases.csv"
-BATCH_FLIGHTS = 64  # flights between CSV checkpoints: the workers wait for a batch's slowest flight
-
-
-def case_seed(seed: int, uavs: int, case: int) -> int:
-    """Each case's generator seed: distinct for every (seed, UAV count, case)."""
-    return seed * 1_000_000 + uavs * 1_000 + case
 
 
 def case_path(out: Path, uavs: int, case: int) -> Path:
@@ -70,20 +60,6 @@ def write_cases(out: Path, uavs: list[int], cases: int, seed: int) -> None:
                 continue
             parse_world(tomllib.loads(text), str(path))
             atomic.write_text(path, text)
-
-
-def fly_case(task: tuple) -> dict:
-    """One controller on one case file -> one CSV row (runs in a worker)."""
-    from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.evaluation.metrics import shield_columns, summarize
-    from fepf_pymunk.simulation.flight import fly
-    controller, uavs, case, seed, path = task
-    world = load_world(path)
-    t0 = time.perf_counter()
-    s = summarize(fly(world, make_controller(controller, world), seed=seed))
-    return {"controller": controller, "uavs": uavs, "case": case, "seed": case_seed(seed, uavs, case),
-            **{name: s[name] for name in CSV_METRICS + shield_columns([controller])},
-            "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -116,23 +92,13 @@ def write_rows(path: Path, rows: list[dict]) -> None:
 
 def run_compare(controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path, mapper,
                 progress: bool = True, batch: int = BATCH_FLIGHTS) -> list[dict]:
+    """Every controller on every case (written once into DIR/cases/), resumable, into
+    DIR/cases.csv (``campaign.run_campaign``)."""
     out = Path(out)
     write_cases(out, uavs, cases, seed)
-    path = out / CSV_NAME
-
-    def chosen(r: dict) -> bool:
-        return r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases
-    earlier = read_rows(path)
-    rows = [r for r in earlier if chosen(r)]
-    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
-    done = {(r["controller"], r["uavs"], r["case"]) for r in rows}
-    tasks = [(c, n, k, seed, str(case_path(out, n, k))) for n in uavs for k in range(cases) for c in controllers
-             if (c, n, k) not in done]
-    bar = Progress(len(tasks), "compare", enabled=progress)
-    for start in range(0, len(tasks), batch):
-        rows += mapper(fly_case, tasks[start:start + batch])
-        write_rows(path, kept + rows)
-        bar.update(min(start + batch, len(tasks)))
-    bar.close()
-    write_rows(path, kept + rows)
-    return [r for r in read_rows(path) if chosen(r)]
+    tasks = [Case(c, n, k, seed, str(case_path(out, n, k))) for n in uavs for k in range(cases) for c in controllers]
+    return run_campaign(out / CSV_NAME, tasks, key=lambda r: (r["controller"], r["uavs"], r["case"]),
+                        task_key=lambda t: (t.controller, t.uavs, t.case),
+                        chosen=lambda r: r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases,
+                        read_rows=read_rows, write_rows=write_rows, mapper=mapper, label="compare",
+                        progress=progress, batch=batch)

@@ -132,18 +132,6 @@ def _is_touched(label: str, b_index: int, world) -> bool:
     return label == f"obstacle {world.obstacles[-1 - b_index].name}"
 
 
-def fly_case_contacts(task: tuple) -> list[dict]:
-    """Re-fly one (controller, case) and classify its contacts (runs in a worker)."""
-    from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.simulation.flight import fly
-    from fepf_pymunk.world.spec import load_world
-    controller_name, uavs, case, path = task
-    world = load_world(path)
-    controller = make_controller(controller_name, world)
-    flight = fly(world, controller)
-    return classify(flight, controller, label={"controller": controller_name, "uavs": uavs, "case": case})
-
-
 def write_rows(path: Path, rows: list[dict]) -> None:
     atomic.write_csv(path, rows, COLUMNS)
 

@@ -159,27 +159,24 @@ def _plots(rows, controllers, out: Path) -> list[str]:
     return names
 
 
-def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: dict | None = None,
-                 command: str = "") -> str:
-    out = Path(out)
-    counts = sorted({r["uavs"] for r in rows})
-    cases = len({(r["uavs"], r["case"]) for r in rows})
-    lines = [f"# Comparison: {', '.join(controllers)}", "",
-             f"{cases} cases ({', '.join(str(n) for n in counts)} UAVs), every controller on the same case files.",
-             ""]
-    if command:
-        lines += [f"Command: `{command}`", ""]
-    if shapes:
-        lines += ["## Various shapes world (like Table V)", "", "| | " + " | ".join(shapes) + " |",
-                  "|---|" + "---|" * len(shapes),
-                  "| total path length [m] | " + " | ".join(f"{s['total_path_length_m']:.2f}" for s in shapes.values())
-                  + " |",
-                  "| minimum relative distance [m] | " + " | ".join(
-                      "-" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f}" for s in shapes.values())
-                  + " |",
-                  "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_arrived'] else 'NO'}, {s['contacts']}"
-                                                            for s in shapes.values()) + " |", ""]
-    finished = finished_by_all(rows, controllers)
+def _shapes_section(shapes: dict) -> list[str]:
+    """The various shapes world, like Table V."""
+    lines: list[str] = []
+    lines += ["## Various shapes world (like Table V)", "", "| | " + " | ".join(shapes) + " |",
+              "|---|" + "---|" * len(shapes),
+              "| total path length [m] | " + " | ".join(f"{s['total_path_length_m']:.2f}" for s in shapes.values())
+              + " |",
+              "| minimum relative distance [m] | " + " | ".join(
+                  "-" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f}" for s in shapes.values())
+              + " |",
+              "| all arrived, contacts | " + " | ".join(f"{'yes' if s['all_arrived'] else 'NO'}, {s['contacts']}"
+                                                        for s in shapes.values()) + " |", ""]
+    return lines
+
+
+def _means_section(rows: list[dict], controllers: list[str], counts: list[int], finished: set) -> list[str]:
+    """Mean total path and makespan per UAV count over the cases every controller finished (Table VI)."""
+    lines: list[str] = []
     lines += ["## Mean total path length and makespan (like Table VI)", "",
               f"Over the {len(finished)} cases that every compared controller finished (every UAV home); cases "
               "where some controller left a UAV out are in *Contacts and arrivals* below.", "",
@@ -196,6 +193,12 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                                               if r["controller"] == c and (r["uavs"], r["case"]) in keys)))
         lines.append(f"| {n} | {len(keys)} | " + " | ".join(cells) + " |")
     lines.append("")
+    return lines
+
+
+def _paired_section(rows: list[dict], controllers: list[str], counts: list[int], finished: set) -> list[str]:
+    """Per pair of controllers, the paired ratios and the Wilcoxon signed-rank test."""
+    lines: list[str] = []
     pairs = [(a, b) for i, a in enumerate(controllers) for b in controllers[i + 1:]]
     pairs = [(a, b) if b == REFERENCE or a != REFERENCE else (b, a) for a, b in pairs]
     if pairs:
@@ -214,6 +217,12 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                                      f"{st['median_ratio']:.5f} | {st['a_smaller']} | {st['b_smaller']} | "
                                      f"{st['p_value']:.3g} |")
             lines.append("")
+    return lines
+
+
+def _ratio_section(rows: list[dict], controllers: list[str], counts: list[int]) -> list[str]:
+    """Each controller's path length over EPF's (Eq. 11; Figs. 13-16)."""
+    lines: list[str] = []
     others = [c for c in controllers if c != REFERENCE]
     if REFERENCE in controllers and others:
         lines += ["## Path length ratio against EPF (Eq. 11; Figs. 13-16)", "",
@@ -232,6 +241,27 @@ def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: di
                 lines.append(f"| {c} | all | {len(v)} | {v.mean():.5f} | {np.mean(1 - v):.5f} | "
                              f"{int((v < 1).sum())} | {int((v > 1).sum())} |")
         lines.append("")
+    return lines
+
+
+def write_report(rows: list[dict], controllers: list[str], out: Path, shapes: dict | None = None,
+                 command: str = "") -> str:
+    """DIR/report.md of a comparison: the shapes world, Table VI's means, the paired
+    statistics, the ratios against EPF, contacts and arrivals, the filter, the figures."""
+    out = Path(out)
+    counts = sorted({r["uavs"] for r in rows})
+    cases = len({(r["uavs"], r["case"]) for r in rows})
+    lines = [f"# Comparison: {', '.join(controllers)}", "",
+             f"{cases} cases ({', '.join(str(n) for n in counts)} UAVs), every controller on the same case files.",
+             ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    if shapes:
+        lines += _shapes_section(shapes)
+    finished = finished_by_all(rows, controllers)
+    lines += _means_section(rows, controllers, counts, finished)
+    lines += _paired_section(rows, controllers, counts, finished)
+    lines += _ratio_section(rows, controllers, counts)
     lines += ["## Contacts and arrivals", ""] + summary_table(rows, controllers) + [""]
     lines += shield_table(rows, controllers)
     pictures = _plots(rows, controllers, out)

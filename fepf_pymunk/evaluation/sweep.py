@@ -10,37 +10,19 @@ wind, gusts and noise on a case (common random numbers: paired comparisons).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
 
 from fepf_pymunk.util import atomic
-from fepf_pymunk.evaluation.compare import CSV_METRICS, case_path, case_seed, read_rows, write_cases
+from fepf_pymunk.evaluation.campaign import BATCH_FLIGHTS, CSV_METRICS, Case, run_campaign
+from fepf_pymunk.evaluation.compare import case_path, read_rows, write_cases
 from fepf_pymunk.world.air import LEVELS
 from fepf_pymunk.evaluation.metrics import METRIC
-from fepf_pymunk.util.progress import Progress
 
 COLUMNS = ("level", "controller", "uavs", "case", "seed", *CSV_METRICS, "wall_seconds")
 CSV_NAME = "robustness.csv"
-BATCH_FLIGHTS = 64
 REFERENCE = "epf"
-
-
-def fly_level(task: tuple) -> dict:
-    """One controller on one case at one level -> one CSV row (runs in a worker)."""
-    from fepf_pymunk.controllers import make_controller
-    from fepf_pymunk.evaluation.metrics import shield_columns, summarize
-    from fepf_pymunk.simulation.flight import fly
-    from fepf_pymunk.world.spec import load_world
-    level, controller, uavs, case, seed, path = task
-    world = load_world(path)
-    s_case = case_seed(seed, uavs, case)
-    t0 = time.perf_counter()
-    s = summarize(fly(world, make_controller(controller, world), seed=s_case, disturbance=LEVELS[level]))
-    return {"level": level, "controller": controller, "uavs": uavs, "case": case, "seed": s_case,
-            **{name: s[name] for name in CSV_METRICS + shield_columns([controller])},
-            "wall_seconds": round(time.perf_counter() - t0, 3)}
 
 
 def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: list[str]) -> None:
@@ -54,25 +36,18 @@ def write_rows(path: Path, rows: list[dict], levels: list[str], controllers: lis
 
 def run_sweep(levels: list[str], controllers: list[str], uavs: list[int], cases: int, seed: int, out: Path,
               mapper, progress: bool = True, batch: int = BATCH_FLIGHTS) -> list[dict]:
+    """Every controller on every case at every level, resumable, into DIR/robustness.csv
+    (``campaign.run_campaign``)."""
     out = Path(out)
     write_cases(out, uavs, cases, seed)
-    path = out / CSV_NAME
-    def chosen(r: dict) -> bool:
-        return r["level"] in levels and r["controller"] in controllers and r["uavs"] in uavs and r["case"] < cases
-    earlier = read_rows(path)
-    rows = [r for r in earlier if chosen(r)]
-    kept = [r for r in earlier if not chosen(r)]   # another selection's flights stay in the CSV
-    done = {(r["level"], r["controller"], r["uavs"], r["case"]) for r in rows}
-    tasks = [(lv, c, n, k, seed, str(case_path(out, n, k))) for lv in levels for n in uavs for k in range(cases)
-             for c in controllers if (lv, c, n, k) not in done]
-    bar = Progress(len(tasks), "robustness", enabled=progress)
-    for start in range(0, len(tasks), batch):
-        rows += mapper(fly_level, tasks[start:start + batch])
-        write_rows(path, kept + rows, levels, controllers)
-        bar.update(min(start + batch, len(tasks)))
-    bar.close()
-    write_rows(path, kept + rows, levels, controllers)
-    return [r for r in read_rows(path) if chosen(r)]
+    tasks = [Case(c, n, k, seed, str(case_path(out, n, k)), lv) for lv in levels for n in uavs for k in range(cases)
+             for c in controllers]
+    return run_campaign(out / CSV_NAME, tasks, key=lambda r: (r["level"], r["controller"], r["uavs"], r["case"]),
+                        task_key=lambda t: (t.level, t.controller, t.uavs, t.case),
+                        chosen=lambda r: r["level"] in levels and r["controller"] in controllers and r["uavs"] in uavs
+                        and r["case"] < cases, read_rows=read_rows,
+                        write_rows=lambda path, rows: write_rows(path, rows, levels, controllers), mapper=mapper,
+                        label="robustness", progress=progress, batch=batch)
 
 
 # ---------------------------------------------------------------- the report

@@ -59,7 +59,25 @@ def load_params(path: str | Path | None = None) -> FepfParams:
     return parse_params(read_toml(path), str(path))
 
 
+def _uncertainty(top: Table) -> Uncertainty:
+    """[uncertainty] of a parameter file (Eqs. 8-9's inputs), the paper's where absent."""
+    unc = Uncertainty()
+    if top.has("uncertainty"):
+        u = top.table("uncertainty")
+        values = dict(max_radius_m=u.number("max_radius_m", unc.max_radius_m, positive=True),
+                      modelling=u.number("modelling", unc.modelling, minimum=0.0, maximum=1.0),
+                      environmental=u.number("environmental", unc.environmental, minimum=0.0, maximum=1.0))
+        u.finish()
+        for key in ("modelling", "environmental"):
+            if values[key] <= 0:
+                raise u.error(key, f"must be in (0, 1], got {values[key]:g}")
+        unc = Uncertainty(**values)
+    return unc
+
+
 def parse_params(data: dict, source: str) -> FepfParams:
+    """The FEPF parameters a parsed TOML parameter file gives (docs/params-format.md):
+    the genome checked, the design, the threshold and its uncertainties, the provenance."""
     top = Table(data, source, "")
     fepf = top.table("fepf")
     raw = fepf.raw("genome")
@@ -94,17 +112,7 @@ def parse_params(data: dict, source: str) -> FepfParams:
         raise InputError(source, "fepf.genome", "monotone_rules is true but Table II (P20-P25) is not monotone: a "
                                                 "closer or more head-on cell has a weaker term")
 
-    unc = Uncertainty()
-    if top.has("uncertainty"):
-        u = top.table("uncertainty")
-        values = dict(max_radius_m=u.number("max_radius_m", unc.max_radius_m, positive=True),
-                      modelling=u.number("modelling", unc.modelling, minimum=0.0, maximum=1.0),
-                      environmental=u.number("environmental", unc.environmental, minimum=0.0, maximum=1.0))
-        u.finish()
-        for key in ("modelling", "environmental"):
-            if values[key] <= 0:
-                raise u.error(key, f"must be in (0, 1], got {values[key]:g}")
-        unc = Uncertainty(**values)
+    unc = _uncertainty(top)
     try:
         threshold_m = unc.resolve(threshold)
     except ValueError as exc:

@@ -147,7 +147,26 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
     for ring in scene.merged_ellipses(k):
         pygame.draw.polygon(surf, ELLIPSE, ring, 2)
 
-    # fading trails: the last TRAIL_SECONDS in TRAIL_SHADES pieces, older ones paler
+    _draw_trails(scene, surf, k, pos)
+    _draw_uavs(scene, surf, k, pos, vel, flying)
+    _draw_air(scene, surf, t, k, pos, flying)
+
+    for contact in f.contacts:
+        if contact.time <= t < contact.time + CONTACT_FLASH_S:
+            kc = min(f.sample_at(contact.time), last)
+            pygame.draw.circle(surf, CONTACT, vp.to_px(f.positions[kc, contact.a_index]), 10, 2)
+
+    _hud(scene, surf, t, k)
+    expl = scene.explanation(k)
+    if expl is not None:
+        _rule_panel(scene, surf, expl)
+
+
+
+
+def _draw_trails(scene: Scene, surf: pygame.Surface, k: int, pos: np.ndarray) -> None:
+    """Fading trails: the last TRAIL_SECONDS in TRAIL_SHADES pieces, older ones paler."""
+    f, vp, world = scene.flight, scene.viewport, scene.flight.world
     first = max(0, k - int(TRAIL_SECONDS / (world.dt * f.record_every)))
     px = vp.to_px(f.positions[first:k + 1])
     px = np.concatenate([px, vp.to_px(pos)[None]], axis=0)
@@ -160,6 +179,12 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
             shade = _blend(colour(i), REGION, 0.85 * (1 - (s + 1) / TRAIL_SHADES))
             pygame.draw.lines(surf, shade, False, px[lo:hi + 1, i].tolist(), 2)
 
+
+
+def _draw_uavs(scene: Scene, surf: pygame.Surface, k: int, pos: np.ndarray, vel: np.ndarray,
+               flying: np.ndarray) -> None:
+    """Each UAV: its body, tau circle, filter ring, velocity arrow, route target, label."""
+    f, vp, world = scene.flight, scene.viewport, scene.flight.world
     tau = f.threshold
     for i, u in enumerate(world.uavs):
         c = vp.to_px(pos[i])
@@ -187,18 +212,6 @@ def draw_frame(scene: Scene, surf: pygame.Surface, t: float) -> None:
         label = scene._once(("label", i), lambda: scene.font(max(13, surf.get_width() // 70)).render(u.name, True,
                                                                                                     colour(i)))
         surf.blit(label, (c[0] + 6, c[1] + 4))
-
-    _draw_air(scene, surf, t, k, pos, flying)
-
-    for contact in f.contacts:
-        if contact.time <= t < contact.time + CONTACT_FLASH_S:
-            kc = min(f.sample_at(contact.time), last)
-            pygame.draw.circle(surf, CONTACT, vp.to_px(f.positions[kc, contact.a_index]), 10, 2)
-
-    _hud(scene, surf, t, k)
-    expl = scene.explanation(k)
-    if expl is not None:
-        _rule_panel(scene, surf, expl)
 
 
 def _active_gusts(flight, t: float) -> list:

@@ -281,6 +281,27 @@ class AirSpace:
         self.shapes: list[pymunk.Circle] = []
         self.active = np.ones(n, dtype=bool)
         self.n_active = n
+        self._add_bodies(world, speed_cap)
+        self.space.on_collision(UAV_TYPE, UAV_TYPE, begin=self._begin, separate=self._separate)
+        self.space.on_collision(UAV_TYPE, OBSTACLE_TYPE, begin=self._begin, separate=self._separate)
+        # the members, in the order pymunk lists its bodies (added ones last; a removed one's
+        # place taken by the last, as Chipmunk's arrays do), then the static body
+        self.members: list[int] = []
+        self._is_member = np.zeros(n, dtype=bool)
+        self._force_buffer, self._velocity_buffer, self._read_buffer = batch.Buffer(), batch.Buffer(), batch.Buffer()
+        self._calls = _BatchCalls(self.space, self._force_buffer, self._velocity_buffer, self._read_buffer)
+        layout = batch.get_body_layout(_STATE)
+        self._stride = layout.float_stride
+        self._pos_col = layout[batch.BodyFields.POSITION][0]
+        self._vel_col = layout[batch.BodyFields.VELOCITY][0]
+        self._member_rows()
+        self.positions = np.array([u.start for u in world.uavs], dtype=float)
+        self.velocities = np.zeros((n, 2))
+        self._none = np.zeros(n, dtype=bool)
+
+    def _add_bodies(self, world: WorldSpec, speed_cap: str) -> None:
+        """A circle body for each UAV (joining the space when it flies) and the static
+        pieces of each obstacle, frictionless and inelastic, each shape's owner noted."""
         for i, u in enumerate(world.uavs):
             body = pymunk.Body(UAV_MASS_KG, math.inf)
             body.position = u.start
@@ -300,22 +321,6 @@ class AirSpace:
                 piece.friction = 0.0
                 self.space.add(piece)
                 self._owner[piece] = -1 - k
-        self.space.on_collision(UAV_TYPE, UAV_TYPE, begin=self._begin, separate=self._separate)
-        self.space.on_collision(UAV_TYPE, OBSTACLE_TYPE, begin=self._begin, separate=self._separate)
-        # the members, in the order pymunk lists its bodies (added ones last; a removed one's
-        # place taken by the last, as Chipmunk's arrays do), then the static body
-        self.members: list[int] = []
-        self._is_member = np.zeros(n, dtype=bool)
-        self._force_buffer, self._velocity_buffer, self._read_buffer = batch.Buffer(), batch.Buffer(), batch.Buffer()
-        self._calls = _BatchCalls(self.space, self._force_buffer, self._velocity_buffer, self._read_buffer)
-        layout = batch.get_body_layout(_STATE)
-        self._stride = layout.float_stride
-        self._pos_col = layout[batch.BodyFields.POSITION][0]
-        self._vel_col = layout[batch.BodyFields.VELOCITY][0]
-        self._member_rows()
-        self.positions = np.array([u.start for u in world.uavs], dtype=float)
-        self.velocities = np.zeros((n, 2))
-        self._none = np.zeros(n, dtype=bool)
 
     def _obstacle_shapes(self, o) -> list[pymunk.Shape]:
         static = self.space.static_body
