@@ -32,9 +32,11 @@ def _run_plan(args) -> _RunPlan:
     from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.util import atomic
     from fepf_pymunk.world.limits import Budget, check_budget
+    from fepf_pymunk.evaluation.trajectories import check_targets
     for target, flag, suffixes in ((args.json, "--json", ()), (args.plot, "--plot", (".png",)),
                                    (args.video, "--video", (".mp4",))):
         atomic.check_target(target, flag, suffixes=suffixes)
+    check_targets(args.trajectory, args.events)
     world = with_reading(with_disturbance(load_world(args.world), args, args.world), args)
     check_seed(args.seed, args.world)
     if args.record_every < 1:
@@ -112,6 +114,12 @@ def _write_outputs(args, plan: _RunPlan, flights: list, summaries: list[dict]) -
         payload = summaries[0] if len(summaries) == 1 else {"world": plan.world.name, "runs": summaries}
         atomic.write_text(args.json, json.dumps(payload, indent=2) + "\n")
         print(f"wrote {args.json}")
+    if args.trajectory or args.events:
+        from fepf_pymunk.evaluation.trajectories import write_events, write_trajectory
+        if args.trajectory:
+            print(f"wrote {args.trajectory} ({write_trajectory(flights[0], args.trajectory)} rows)")
+        if args.events:
+            print(f"wrote {args.events} ({write_events(flights[0], args.events)} events)")
     if args.plot:
         from fepf_pymunk.render.plots import plot_trajectories
         plot_trajectories(flights, args.plot, follow=plan.follow)
@@ -206,6 +214,11 @@ def add_parsers(sub) -> None:
     run.add_argument("--compare", metavar="C1,C2,...",
                      help="fly several controllers on the same world (one table each, overlaid in --plot)")
     run.add_argument("--plot", metavar="FILE.png", help="draw the trajectories (Figs. 7, 9, 10)")
+    run.add_argument("--trajectory", metavar="FILE.csv|FILE.parquet",
+                     help="the (first) flight's recorded states, one row per UAV and state: time, uav, x, y, vx, vy, "
+                          "flying (and the air and the seen position when disturbed); Parquet needs the parquet extra")
+    run.add_argument("--events", metavar="FILE.csv",
+                     help="the (first) flight's contacts, arrivals, threshold entries and exits: time, who, where")
     run.add_argument("--video", metavar="FILE.mp4", help="render an H.264 MP4 of the (first) flight")
     run.add_argument("--width", type=int, default=960, help="video width in pixels (default 960)")
     run.add_argument("--fps", type=int, default=30, help="video frames per second (default 30)")

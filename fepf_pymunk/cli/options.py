@@ -28,14 +28,17 @@ def controller_names(spec: str, source: str, flag: str, shield: str | None = Non
     """Comma-separated controller names, every one checked before anything flies (a name
     may end in ``+shield``: with the safety filter). ``shield``: "on" flies every one with
     the filter, "both" each without and then with it (side by side in a report)."""
-    from fepf_pymunk.controllers import CONTROLLERS
+    from fepf_pymunk.controllers import CONTROLLERS, known
+    from fepf_pymunk.controllers.plugins import load_factory
     from fepf_pymunk.simulation.shield import SUFFIX
     names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
-    unknown = [c for c in names if c.removesuffix(SUFFIX) not in CONTROLLERS]
+    # ours, or a plugin that imports (a broken one is its own one line, before anything flies)
+    unknown = [c for c in names if c.removesuffix(SUFFIX) not in CONTROLLERS
+               and load_factory(c.removesuffix(SUFFIX)) is None]
     if unknown:
-        raise InputError(source, flag, f"unknown controller {unknown[0]!r} (choose from {', '.join(CONTROLLERS)}; "
+        raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; "
                                        f"any of them{SUFFIX} with the safety filter)")
     if shield == "on":
         names = [c if c.endswith(SUFFIX) else c + SUFFIX for c in names]

@@ -66,17 +66,29 @@ CONTROLLERS: dict[str, Factory] = {
 
 
 def make_controller(name: str, world: WorldSpec, params: str | None = None) -> Controller:
-    """Build a controller by name. Controllers are deterministic functions of the
-    observation: randomness (a seed's Generator) belongs to the world and the loop."""
+    """Build a controller by name: one of ours (``CONTROLLERS``), a plugin registered in the
+    entry-point group ``fepf_pymunk.controllers``, or ``package.module:factory``
+    (``controllers.plugins``; docs/extending.md); any of them ``NAME+shield`` with the
+    safety filter. Controllers are deterministic functions of the observation: randomness
+    (a seed's Generator) belongs to the world and the loop."""
+    from fepf_pymunk.controllers.plugins import build_plugin, load_factory
     from fepf_pymunk.simulation.shield import SUFFIX, Shielded
     if name.endswith(SUFFIX):   # the controller with the safety filter between it and the actuators
         return Shielded(make_controller(name[:-len(SUFFIX)], world, params))
-    try:
-        factory = CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"unknown controller '{name}' (choose from {', '.join(CONTROLLERS)}; "
-                         f"any of them{SUFFIX} with the safety filter)") from None
-    return factory(world, params=params)
+    if name in CONTROLLERS:
+        return CONTROLLERS[name](world, params=params)
+    factory = load_factory(name)
+    if factory is None:
+        raise ValueError(f"unknown controller '{name}' ({known()}; any of them{SUFFIX} with the safety filter)")
+    return build_plugin(name, factory, world, params)
 
 
-__all__ = ["CONTROLLERS", "Controller", "Observation", "make_controller", "steer_force"]
+def known() -> str:
+    """The controllers a name may be, for messages: ours, the registered plugins, a path."""
+    from fepf_pymunk.controllers.plugins import registered
+    plugins = sorted(registered())
+    return (f"choose from {', '.join(CONTROLLERS)}" + (f", the plugins {', '.join(plugins)}" if plugins else "")
+            + " or package.module:factory")
+
+
+__all__ = ["CONTROLLERS", "Controller", "Observation", "known", "make_controller", "steer_force"]

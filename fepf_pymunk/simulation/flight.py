@@ -24,7 +24,7 @@ from fepf_pymunk.world.limits import Budget, check_budget
 from fepf_pymunk.simulation.physics import AirSpace, Contact
 from fepf_pymunk.world.limits import UAV_MASS_KG
 from fepf_pymunk.util.progress import Progress
-from fepf_pymunk.simulation.separation import SeparationMeter, meter_step
+from fepf_pymunk.simulation.separation import SeparationMeter, meter_entries, meter_step
 from fepf_pymunk.simulation.step import Decisions, Engine, Explaining, Fleet, VelocityController
 from fepf_pymunk.world.thresholds import THRESHOLD_READING, Uncertainty
 from fepf_pymunk.world.spec import WorldSpec
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 PROGRESS_AFTER_S = 2.0   # [s] of wall time before a flight shows a progress bar
 PROGRESS_EVERY_S = 0.5   # [s] between refreshes of the bar
 PROGRESS_M = 1.0  # [m] what counts as progress toward a goal for give_up_after
-ARRIVED, EXITED = 1, 2  # event bits of one UAV in one step (account_step)
+ARRIVED, EXITED, ENTERED = 1, 2, 4  # event bits of one UAV in one step (account_step; after_step: a threshold entry)
 DEADLOCK_S = 30.0  # [s] a UAV that made no progress toward its goal (along its route when routed) for this long
 
 
@@ -45,6 +45,17 @@ class RegionExit:
     time: float   # [s]
     uav: str
     index: int
+
+
+@dataclass(frozen=True)
+class ThresholdEntry:
+    """A UAV's distance (the flight's threshold reading) falling below tau: at the start,
+    or after a state at or above it; where the UAV was then."""
+    time: float   # [s]
+    uav: str
+    index: int
+    x: float      # [m]
+    y: float      # [m]
 
 
 @dataclass(frozen=True)
@@ -103,6 +114,7 @@ class Flight:
     targets: np.ndarray | None = None  # (R, N, 2) [m] where each UAV headed (its route's next point) at each state
     shield: ShieldStats | None = None  # what the safety filter did (shield.py), when the controller had it
     shielded: np.ndarray | None = None   # (R, N) bool: the filter changed that UAV's command at that state
+    entries: list[ThresholdEntry] = field(default_factory=list)   # every threshold entry, in time order
 
     def decided(self, k: int) -> Decisions | None:
         """The controller's decisions at recorded state ``k``, if the loop watched it."""
@@ -117,6 +129,44 @@ class Flight:
         noise, delay or range: what the UAVs saw is ``seen_positions``)."""
         return Fleet.of(self.world, UAV_MASS_KG).observe(float(self.times[k]), self.positions[k], self.velocities[k],
                                                          self.active[k])
+
+    def trajectory(self) -> dict[str, np.ndarray]:
+        """The recorded states as columns, one row per UAV and recorded state (time-major):
+        time [s], uav (name), index, x, y [m], vx, vy [m/s], flying; with wind the air at the
+        UAV (air_x, air_y [m/s]); with sensing where it was seen (seen_x, seen_y [m])."""
+        r, n = self.positions.shape[:2]
+        cols: dict[str, np.ndarray] = {
+            "time": np.repeat(self.times, n), "uav": np.tile(np.array([u.name for u in self.world.uavs]), r),
+            "index": np.tile(np.arange(n), r), "x": self.positions[:, :, 0].ravel(),
+            "y": self.positions[:, :, 1].ravel(), "vx": self.velocities[:, :, 0].ravel(),
+            "vy": self.velocities[:, :, 1].ravel(), "flying": self.active.ravel()}
+        if self.air_velocity is not None:
+            cols["air_x"], cols["air_y"] = self.air_velocity[:, :, 0].ravel(), self.air_velocity[:, :, 1].ravel()
+        if self.seen_positions is not None:
+            cols["seen_x"], cols["seen_y"] = self.seen_positions[:, :, 0].ravel(), self.seen_positions[:, :, 1].ravel()
+        return cols
+
+    def events(self) -> list[dict]:
+        """Contacts, arrivals, threshold entries and region exits, in time order: kind, time
+        [s], uav, other (what it touched; empty otherwise), x, y [m] where the UAV was."""
+        out = []
+        for c in self.contacts:
+            k = self.sample_at(c.time)
+            out.append({"kind": "contact", "time": c.time, "uav": c.a, "other": c.b,
+                        "x": float(self.positions[k, c.a_index, 0]), "y": float(self.positions[k, c.a_index, 1])})
+        for i, t in enumerate(self.arrival_time):
+            if t == t:
+                k = self.sample_at(float(t))
+                out.append({"kind": "arrival", "time": float(t), "uav": self.world.uavs[i].name, "other": "",
+                            "x": float(self.positions[k, i, 0]), "y": float(self.positions[k, i, 1])})
+        for e in self.entries:
+            out.append({"kind": "threshold_entry", "time": e.time, "uav": e.uav, "other": "", "x": e.x, "y": e.y})
+        for x in self.exits:
+            k = self.sample_at(x.time)
+            out.append({"kind": "exit", "time": x.time, "uav": x.uav, "other": "",
+                        "x": float(self.positions[k, x.index, 0]), "y": float(self.positions[k, x.index, 1])})
+        order = {"threshold_entry": 0, "contact": 1, "exit": 2, "arrival": 3}
+        return sorted(out, key=lambda e: (e["time"], order[e["kind"]], e["uav"]))
 
     def sample_at(self, t: float) -> int:
         """Index of the last recorded state at or before time ``t`` [s] (never past the end)."""
@@ -179,10 +229,10 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
     argument of a call costs numba's dispatch about 0.2 us): ``account_step`` and the
     separation meter (``separation.meter_step``). ``book`` packs goals (N, 2), path,
     closest, last progress, speeds, route length to go (NaN: not routed) and longest
-    stall (N each), then the B_* scalars; ``flags`` (2, N) holds the events and the
-    in-region flags."""
+    stall (N each), then the B_* scalars; ``flags`` (3, N) holds the events, the
+    in-region flags and the threshold entries counted so far (an entry is an event)."""
     n = now.shape[0]
-    if book.shape[0] != BOOK_PER_UAV * n + 6 or flags.shape[0] != 2 or flags.shape[1] != n or before.shape[0] != n \
+    if book.shape[0] != BOOK_PER_UAV * n + 6 or flags.shape[0] != 3 or flags.shape[1] != n or before.shape[0] != n \
             or flying.shape[0] != n:
         raise ValueError("after_step: arrays of one row per UAV")
     goals = book[:2 * n].reshape((n, 2))
@@ -192,6 +242,13 @@ def after_step(now, before, flying, time, book, flags, free, meter_floats, meter
                                      flags[0], s[B_GIVE_UP], book[5 * n:6 * n], s[B_LIMIT], book[6 * n:7 * n],
                                      book[7 * n:8 * n])
     meter_step(now, flying, free, meter_floats, meter_ints)
+    first, _ = meter_entries(meter_ints)
+    for i in range(n):
+        if meter_ints[first + i] != flags[2, i]:
+            if flags[0, i] == 0:
+                n_events += 1
+            flags[0, i] |= ENTERED
+            flags[2, i] = meter_ints[first + i]
     return n_events, gave_up
 
 
@@ -260,12 +317,15 @@ class _Loop:
         self.meter = SeparationMeter(world, threshold, self.max_steps + 1, reach=self.air.reach,
                                      reading=threshold_reading)
         self.meter.measure(self.slot_pos[0], self.slot_act[0])
+        self.entries = [ThresholdEntry(0.0, world.uavs[i].name, int(i), *map(float, self.slot_pos[0][i]))
+                        for i in np.flatnonzero(self.meter.entries)]   # below tau at the start
         self.arrival = np.full(self.n, np.nan)
         self._routes()
         self.book, self.path, self.togo, self.stall, self.flags = _book(world, self.fleet, self.air.positions,
                                                                         give_up_after, limit, self.route_lengths)
         self.target_log = np.zeros((self.rows, self.n, 2)) if self.follower is not None else None
         self.events = self.flags[0]
+        self.flags[2] = self.meter.entries
         self.exits: list[RegionExit] = []
         self.t_observe = self.t_controller = self.t_physics = self.t_shield = 0.0
         self.gave_up = False
@@ -423,6 +483,8 @@ class _Loop:
             for i in np.flatnonzero(self.events):
                 if self.events[i] & EXITED:
                     self.exits.append(RegionExit(air.time, world.uavs[i].name, int(i)))
+                if self.events[i] & ENTERED:
+                    self.entries.append(ThresholdEntry(air.time, world.uavs[i].name, int(i), *map(float, now[i])))
                 if self.events[i] & ARRIVED:
                     self.arrival[i] = air.time
                     air.park(int(i))
@@ -466,7 +528,7 @@ class _Loop:
                       route_levels=follower.levels if follower is not None else None,
                       route_replans=follower.replans if follower is not None else None,
                       targets=cut(self.target_log), shield=None if shield is None else shield.stats,
-                      shielded=cut(self.shield_log))
+                      shielded=cut(self.shield_log), entries=self.entries)
 
 
 def _cut(rows: int):
@@ -497,7 +559,7 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
     book[s + B_PROGRESS] = PROGRESS_M
     book[s + B_GIVE_UP] = -1.0 if give_up_after is None else float(give_up_after)
     book[s + B_LIMIT] = limit
-    flags = np.zeros((2, n), dtype=np.int64)
+    flags = np.zeros((3, n), dtype=np.int64)
     flags[1] = 1  # every UAV starts inside the region
     return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
 

@@ -534,6 +534,13 @@ def meter_step(pos, flew, free, f, ints):
     ints[H_STEP] = step + 1
 
 
+@njit(cache=True, _nrt=False)
+def meter_entries(ints):
+    """Where the meter's threshold entries per UAV lie in its packed ints: (first, end)."""
+    io = ints[H_INTS:H_INTS + I_END + 1]
+    return io[I_ENTRIES], io[I_ENTRIES + 1]
+
+
 class SeparationMeter:
     """The separation metrics of one flight, measured state by state (compiled).
 

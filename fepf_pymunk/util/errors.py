@@ -18,6 +18,9 @@ class InputError(Exception):
         self.reason = reason
         super().__init__(f"{self.path}: {field}: {reason}" if field else f"{self.path}: {reason}")
 
+    def __reduce__(self):   # across worker processes with its three parts
+        return (type(self), (self.path, self.field, self.reason))
+
 
 def guarded(command: Callable[[], int], interrupted: str = "interrupted") -> int:
     """Run a command-line entry point: bad input is one line on stderr and exit 2, never a
