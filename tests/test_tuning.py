@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_cli
-from fepf_pymunk.genome import IS_INTEGER, LOWER, UPPER, check_genome
-from fepf_pymunk.params import load_params
-from fepf_pymunk.world import load_world
+from fepf_pymunk.fuzzy.genome import IS_INTEGER, LOWER, UPPER, check_genome
+from fepf_pymunk.fuzzy.params import load_params
+from fepf_pymunk.world.spec import load_world
 from tuning import fitness as fitness_module
-from fepf_pymunk.executors import ProcessMap, SerialMap
+from fepf_pymunk.util.executors import ProcessMap, SerialMap
 from tuning.fitness import Penalties, bound, evaluate, score_flight
 from tuning.ga import GASettings, mutate, next_generation, random_genome, run, single_point
 
@@ -104,11 +104,27 @@ def test_failing_evaluation_is_penalised_not_fatal(monkeypatch):
     assert evaluate((np.full(25, np.nan), worlds, 2.0, Penalties())).error
 
 
+def run_ga(out, *extra) -> subprocess.CompletedProcess:
+    """``python -m tuning.ga`` in this process, through ``tuning.ga.main(argv)``."""
+    import contextlib
+    import io
+    from tuning.ga import main
+    argv = ga_command(out, *extra)[3:]
+    o, e = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(o), contextlib.redirect_stderr(e):
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(argv, code, o.getvalue(), e.getvalue())
+
+
 def ga_command(out, *extra):
     return [sys.executable, "-m", "tuning.ga", "--world", str(TINY), "--seed", "4", "--population", "5",
             "--generations", "4", "--workers", "1", "--quiet", "--out", str(out), *map(str, extra)]
 
 
+@pytest.mark.slow
 def test_kill_and_resume_equals_uninterrupted(tmp_path):
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
     whole = tmp_path / "whole.toml"
@@ -156,19 +172,20 @@ def test_output_file_flies_with_run_params(tmp_path):
 def test_bad_ga_options(tmp_path):
     for extra, field in ((["--threshold", "tau9"], "--threshold"), (["--crossover", "1.5"], "options"),
                          (["--penalty-threshold", "0.1"], "options"), (["--workers", "0"], "--workers")):
-        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
-                              timeout=120)
+        proc = run_ga(tmp_path / "x.toml", *extra)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_result(serial_run):
     distributed = pytest.importorskip("distributed")
-    from fepf_pymunk.executors import DaskMap
+    from fepf_pymunk.util.executors import DaskMap
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         assert_same_run(DaskMap(cluster.scheduler_address), serial_run)
 
 
+@pytest.mark.slow
 def test_ga_renders_what_it_scores_and_a_resume_does_not_render_again(tmp_path):
     """--video: the final best genome on every training and validation world; --video-every
     N: the best of every N-th generation, named by generation and world; rendered through
@@ -200,7 +217,7 @@ def test_ga_renders_what_it_scores_and_a_resume_does_not_render_again(tmp_path):
 def test_time_weight_prices_a_slow_flight():
     """A UAV that dawdles pays v t - L on top of its path."""
     world = load_world(TINY)
-    from fepf_pymunk.genome import DEFAULT_GENOME
+    from fepf_pymunk.fuzzy.genome import DEFAULT_GENOME
     plain = score_flight(world, DEFAULT_GENOME, 2.0, Penalties())
     timed = score_flight(world, DEFAULT_GENOME, 2.0, Penalties(), time_weight=1.0)
     assert plain.time_loss == timed.time_loss > 0
@@ -218,6 +235,7 @@ def test_elitism_keeps_the_best_at_small_populations():
     assert GASettings(population=4, elitism=0.0).elite == 0
 
 
+@pytest.mark.slow
 def test_training_under_a_disturbance(tmp_path):
     """--disturbance LEVEL --noise-seeds K: every training world K times with seeds 1..K;
     the same result with one worker and two; the run's identity and provenance say so."""
@@ -232,14 +250,13 @@ def test_training_under_a_disturbance(tmp_path):
     a, b = outs
     assert np.array_equal(a.genome, b.genome) and a.provenance["best_fitness"] == b.provenance["best_fitness"]
     assert a.provenance["disturbance"] == "severe" and a.provenance["noise_seeds"] == 2
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     from tuning.ga import disturbed
     import argparse
     worlds = disturbed([load_world(TINY)], argparse.Namespace(disturbance="severe", noise_seeds=3, out="x"))
     assert [w.disturbance.seed for w in worlds] == [1, 2, 3] and len({w.name for w in worlds}) == 3
     for extra, field in ((["--disturbance", "gale"], "--disturbance"), (["--noise-seeds", "3"], "--noise-seeds")):
-        proc = subprocess.run(ga_command(tmp_path / "x.toml", *extra), cwd=ROOT, capture_output=True, text=True,
-                              timeout=120)
+        proc = run_ga(tmp_path / "x.toml", *extra)
         assert proc.returncode == 2 and field in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -247,7 +264,7 @@ def test_the_ga_trains_with_the_safety_filter_on(tmp_path):
     """`--shield` scores every flight with the filter (a model for NAME+shield): the file
     says so, and a flight scored with it does not touch where the genome alone would be
     pressed into a wall."""
-    from fepf_pymunk.world import load_world
+    from fepf_pymunk.world.spec import load_world
     from tuning.fitness import score_flight
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
     out = tmp_path / "s.toml"
