@@ -17,7 +17,7 @@ import fepf_pymunk
 
 PACKAGE = Path(fepf_pymunk.__file__).resolve().parent
 # the layers, lowest first: a module may import its own layer and those before it
-LAYERS = ("util", "world", "fuzzy", "simulation", "controllers", "render", "evaluation", "api", "cli", "main")
+LAYERS = ("util", "world", "fuzzy", "simulation", "controllers", "render", "evaluation", "env", "api", "cli", "main")
 
 
 def modules() -> dict[str, Path]:

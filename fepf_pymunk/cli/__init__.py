@@ -1,4 +1,4 @@
-"""Layer 7, ``cli``: `python -m fepf_pymunk run|compare|generate|...`, one module per
+"""Layer 8, ``cli``: `python -m fepf_pymunk run|compare|generate|...`, one module per
 subcommand group (``flying``: run, explain, picture; ``worlds``: generate, import-map,
 validate; ``campaigns``: compare, contacts, matrix; ``options``: what they share), built
 on the public API and the layers below. Bad input is one line on stderr and exit status 2.

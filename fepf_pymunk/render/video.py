@@ -105,6 +105,17 @@ def render_video(flight: Flight, path, settings: VideoSettings = VideoSettings()
     return len(times)
 
 
+def frame_array(flight: Flight, t: float, width: int = 480) -> np.ndarray:
+    """The video's frame at time ``t`` [s] as an (H, W, 3) uint8 array (the environment's
+    ``rgb_array``), drawn on a Surface like every frame."""
+    import pygame
+
+    viewport = Viewport.fit(flight.world.size, width)
+    surf = pygame.Surface(viewport.pixels)
+    frames.draw_frame(frames.Scene(flight, viewport), surf, float(t))
+    return np.ascontiguousarray(pygame.surfarray.array3d(surf).transpose(1, 0, 2))
+
+
 def render_snapshot(flight: Flight, path, t: float, settings: VideoSettings = VideoSettings(),
                     zoom_m: float | None = None) -> None:
     """One frame of the video at time ``t`` [s] as a PNG; ``zoom_m``: a square view that

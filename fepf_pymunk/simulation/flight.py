@@ -416,10 +416,15 @@ class _Loop:
             bar.close()
 
     def step(self) -> float:
-        """One control step: what the UAVs see, the route's next point, the controller's
-        command, the filter, the physics. Returns the clock after the physics."""
+        """One control step: what the UAVs see (``observe``), then the controller's command,
+        the filter and the physics (``act``). Returns the clock after the physics."""
+        return self.act(self.observe())
+
+    def observe(self) -> Observation:
+        """What the UAVs see of the state now: the sensors' view, the route's next point as
+        the goal (the environment's observation comes from here too)."""
         clock = _time.perf_counter
-        t_obs = clock()
+        self._t_obs = clock()
         step, k, air = self.step_count, self.k, self.air
         s0 = step if k == 1 else step & 1
         before, flying, vel = self.slot_pos[s0], self.slot_act[s0], self.slot_vel[s0]
@@ -440,6 +445,16 @@ class _Loop:
                 self.target_log[kept] = obs.goals
         if self.watched:
             self.watched = _watch_step(self.controller, obs, step, k, self.watch, self.decisions)
+        return obs
+
+    def act(self, obs: Observation) -> float:
+        """The controller's command for ``obs``, the filter, the physics over one period.
+        Returns the clock after the physics."""
+        clock = _time.perf_counter
+        step, k, air = self.step_count, self.k, self.air
+        s0 = step if k == 1 else step & 1
+        before, vel = self.slot_pos[s0], self.slot_vel[s0]
+        kept = step if k == 1 else (step // k if step % k == 0 else -1)  # the recorded row of this state
         wind = None if self.wind_model is None else self.wind_model.velocity(before, vel, air.time)   # this period's
         t0 = clock()
         forces = np.asarray(self.controller(obs), dtype=float)
@@ -461,7 +476,7 @@ class _Loop:
         t2 = clock()
         if self.shield_log is not None and kept >= 0:
             self.shield_log[kept] = shield.changed   # type: ignore[union-attr]
-        self.t_observe += t0 - t_obs
+        self.t_observe += t0 - self._t_obs
         self.t_controller += t1 - t0
         self.t_physics += t2 - t1
         return t2
