@@ -82,7 +82,7 @@ def test_observations_see_walls_neighbours_and_the_goal():
     east = obs["uav0"]
     assert east.shape == (spec.size,) and east.dtype == np.float32 and np.all(np.abs(east) <= 1)
     goal = np.array(world.uavs[0].goal) - np.array(world.uavs[0].start)
-    assert np.allclose(east[:2], np.clip(goal / spec.goal_scale, -1, 1))
+    assert np.allclose(east[:2], goal / max(np.hypot(*goal), spec.goal_scale))
     rays = Rays(world.steering_set, world.size, spec)
     d = rays.cast(np.array([[1.0, 150.0]]))[0]   # one metre from the west wall: the ray pointing west hits it
     assert d[spec.rays // 2] == pytest.approx(1.0) and d[0] == pytest.approx(spec.ray_range)

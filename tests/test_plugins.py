@@ -71,7 +71,7 @@ def test_compare_the_sweep_and_the_worlds_fly_plugins_beside_ours(distribution, 
     assert r.returncode == 0, r.stderr
     worlds = tmp_path / "worlds"
     worlds.mkdir()
-    shutil.copy(ROOT / "worlds" / "clutter" / "rooms-01.toml", worlds / "rooms-01.toml")
+    shutil.copy(ROOT / "worlds" / "head-on.toml", worlds / "open-01.toml")
     r = run_cli("compare", "--worlds", worlds, "--controllers", "social", "--routes", "auto", "--workers", "1",
                 "--out", tmp_path / "w", "--quiet")
     assert r.returncode == 0, r.stderr

@@ -18,7 +18,7 @@ from fepf_pymunk.world.obstacles import ObstacleSet
 NEIGHBOURS = 4        # k nearest UAVs seen
 RAYS = 16             # range readings on a ring
 RAY_RANGE_M = 30.0    # [m] a ray's reach (a reading of 1: nothing within it)
-GOAL_SCALE_M = 100.0  # [m] the relative goal's scale (clipped beyond)
+GOAL_SCALE_M = 10.0   # [m] the relative goal: its direction beyond this distance, scaled down within it
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,9 @@ def _observe(pos, vel, goals, speeds, active, sensing_range, dirs, seg_a, seg_b,
     n = pos.shape[0]
     for i in range(n):
         sp = max(speeds[i], 1e-9)
-        out[i, 0], out[i, 1] = _clip((goals[i, 0] - pos[i, 0]) / goal_scale), _clip((goals[i, 1] - pos[i, 1]) / goal_scale)
+        gx, gy = goals[i, 0] - pos[i, 0], goals[i, 1] - pos[i, 1]
+        reach = max(math.hypot(gx, gy), goal_scale)   # a unit vector far away, shrinking to 0 at the goal
+        out[i, 0], out[i, 1] = _clip(gx / reach), _clip(gy / reach)
         out[i, 2], out[i, 3] = _clip(vel[i, 0] / sp), _clip(vel[i, 1] / sp)
         col = 4
         limit = sensing_range * sensing_range if sensing_range < np.inf else np.inf
