@@ -6,7 +6,7 @@ controller: the whole loop from the environment to the same ruler (docs/environm
         --uavs 4,6,8 --cases 10 --seed 7 --out results/policy
 
 The policy is linear: every agent's action a = tanh(W o + b) from its observation o (the
-environment's 36 entries), one (W, b) shared by all agents. The cross-entropy method
+environment's 38 entries), one (W, b) shared by all agents. The cross-entropy method
 (Rubinstein 1999) draws a population of (W, b) from a Gaussian, flies each on the same
 generated 4-8 UAV worlds (every UAV a learner), keeps the best fifth by return and refits
 the Gaussian to them. Training worlds come from seeds 10,000 on; `compare --seed 7` flies
@@ -28,7 +28,7 @@ sys.path.insert(0, str(HERE.parent))
 
 RESULTS = HERE / "results"
 POLICY = RESULTS / "policy.npz"
-OBS, ACT = 36, 2
+OBS, ACT = 38, 2
 TRAIN_SEED = 10_000
 EPISODE_S = 150.0  # [s] of flight at most per training episode (the generated worlds' own max_time)
 
@@ -111,7 +111,7 @@ class LearntPolicy:
     def __init__(self, theta: np.ndarray, world):
         from fepf_pymunk.env.observation import ObservationSpec, Rays
         self.theta, self.spec = theta, ObservationSpec()
-        self.rays = Rays(world.steering_set, world.size, self.spec)
+        self.rays = Rays(world.steering_set, world.size, self.spec, np.array([u.goal for u in world.uavs], dtype=float))
 
     def __call__(self, obs):
         from fepf_pymunk.env.observation import observe_agents

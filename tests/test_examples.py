@@ -36,4 +36,4 @@ def test_the_shipped_policy_is_the_trained_one():
     first, last = float(log[0]["elite_return"]), float(log[-1]["elite_return"])
     assert last > first
     assert (ROOT / "examples" / "results" / "learning-curve.png").stat().st_size > 1000
-    assert np.load(ROOT / "examples" / "results" / "policy.npz")["theta"].shape == (74,)
+    assert np.load(ROOT / "examples" / "results" / "policy.npz")["theta"].shape == (78,)

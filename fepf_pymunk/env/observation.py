@@ -32,15 +32,19 @@ class ObservationSpec:
 
     @property
     def size(self) -> int:
-        return 2 + 2 + 4 * self.neighbours + self.rays   # goal, velocity, neighbours (dx, dy, dvx, dvy), rays
+        return 2 + 2 + 2 + 4 * self.neighbours + self.rays   # next point, goal, velocity, neighbours, rays
 
 
 class Rays:
     """Ray casting against one world's obstacles (circles and the edges of the true shapes)
     and its region, every agent and ray at once (numpy)."""
 
-    def __init__(self, obstacles: ObstacleSet, size: tuple[float, float], spec: ObservationSpec):
+    def __init__(self, obstacles: ObstacleSet, size: tuple[float, float], spec: ObservationSpec,
+                 goals: np.ndarray | None = None):
+        """``goals`` (N, 2): the UAVs' final goals (the world's), seen beside the route's
+        next point (None: the observation's goals are the final ones)."""
         self.spec = spec
+        self.goals = None if goals is None else np.ascontiguousarray(goals, dtype=float)
         angles = 2 * math.pi * np.arange(spec.rays) / spec.rays
         self.directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)   # (R, 2)
         self.centres, self.radii = obstacles.circle_center.reshape(-1, 2), obstacles.circle_radius.reshape(-1)
@@ -81,7 +85,9 @@ def observe_agents(obs: Observation, rays: Rays, spec: ObservationSpec) -> np.nd
     n = len(obs.positions)
     out = np.zeros((n, spec.size))
     _observe(np.ascontiguousarray(obs.positions, dtype=float), np.ascontiguousarray(obs.velocities, dtype=float),
-             np.ascontiguousarray(obs.goals, dtype=float), np.ascontiguousarray(obs.speeds, dtype=float),
+             np.ascontiguousarray(obs.goals, dtype=float),
+             np.ascontiguousarray(obs.goals if rays.goals is None else rays.goals, dtype=float),
+             np.ascontiguousarray(obs.speeds, dtype=float),
              np.ascontiguousarray(obs.active), float(obs.sensing_range), rays.directions, rays.a, rays.b,
              rays.centres, rays.radii, spec.neighbours, float(spec.ray_range), float(spec.goal_scale), out,
              np.zeros(len(rays.a), dtype=np.int64), np.zeros(len(rays.centres), dtype=np.int64), np.zeros(n))
@@ -124,7 +130,7 @@ def _ray(ox, oy, dx, dy, seg_a, seg_b, centres, radii, ray_range, segs, n_segs, 
 
 
 @njit(cache=True, _nrt=False)
-def _observe(pos, vel, goals, speeds, active, sensing_range, dirs, seg_a, seg_b, centres, radii, k, ray_range,
+def _observe(pos, vel, goals, finals, speeds, active, sensing_range, dirs, seg_a, seg_b, centres, radii, k, ray_range,
              goal_scale, out, segs, circs, dist2):
     """Each agent's row of ``out``: goal, velocity, the k nearest flying UAVs (nearest
     first; the rest zeros), the rays' ranges, each in [-1, 1]."""
@@ -134,8 +140,11 @@ def _observe(pos, vel, goals, speeds, active, sensing_range, dirs, seg_a, seg_b,
         gx, gy = goals[i, 0] - pos[i, 0], goals[i, 1] - pos[i, 1]
         reach = max(math.hypot(gx, gy), goal_scale)   # a unit vector far away, shrinking to 0 at the goal
         out[i, 0], out[i, 1] = _clip(gx / reach), _clip(gy / reach)
-        out[i, 2], out[i, 3] = _clip(vel[i, 0] / sp), _clip(vel[i, 1] / sp)
-        col = 4
+        fx, fy = finals[i, 0] - pos[i, 0], finals[i, 1] - pos[i, 1]
+        reach = max(math.hypot(fx, fy), goal_scale)
+        out[i, 2], out[i, 3] = _clip(fx / reach), _clip(fy / reach)
+        out[i, 4], out[i, 5] = _clip(vel[i, 0] / sp), _clip(vel[i, 1] / sp)
+        col = 6
         limit = sensing_range * sensing_range if sensing_range < np.inf else np.inf
         for j in range(n):   # squared distances to the others it sees (inf: not flying, itself, out of range)
             d2 = (pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2

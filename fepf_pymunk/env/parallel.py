@@ -130,7 +130,7 @@ class UavParallelEnv(ParallelEnv):
         threshold = self.pilot.threshold or Uncertainty().tau1
         self.loop = _Loop(world, self.pilot, seed, limit, float(threshold), None, 1, THRESHOLD_READING, None,
                           world.disturbance)
-        self.rays = Rays(world.steering_set, world.size, self.spec)
+        self.rays = Rays(world.steering_set, world.size, self.spec, np.array([u.goal for u in world.uavs], dtype=float))
         self._obs = self.loop.observe()
         self._seen = (0, len(self.loop.entries))
         self._togo = self._to_go(self._obs)
