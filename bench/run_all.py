@@ -19,7 +19,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SCRIPTS = ["bench_flight.py", "bench_fuzzy.py", "bench_loop.py", "bench_fepf.py", "bench_orca.py", "bench_ga.py", "bench_render.py",
-           "bench_disturbance.py", "bench_structure.py", "bench_routes.py", "bench_shield.py"]
+           "bench_disturbance.py", "bench_structure.py", "bench_routes.py", "bench_shield.py", "bench_env.py"]
 
 
 def main(argv: list[str] | None = None) -> int:
