@@ -37,6 +37,8 @@ def _run_plan(args) -> _RunPlan:
                                    (args.video, "--video", (".mp4",))):
         atomic.check_target(target, flag, suffixes=suffixes)
     check_targets(args.trajectory, args.events)
+    from fepf_pymunk.render.html import check_target as check_html
+    check_html(args.html)
     world = with_reading(with_disturbance(load_world(args.world), args, args.world), args)
     check_seed(args.seed, args.world)
     if args.record_every < 1:
@@ -120,6 +122,10 @@ def _write_outputs(args, plan: _RunPlan, flights: list, summaries: list[dict]) -
             print(f"wrote {args.trajectory} ({write_trajectory(flights[0], args.trajectory)} rows)")
         if args.events:
             print(f"wrote {args.events} ({write_events(flights[0], args.events)} events)")
+    if args.html:
+        from fepf_pymunk.render.html import write_html
+        size = write_html(flights[0], args.html, summaries[0])
+        print(f"wrote {args.html} ({size / 1e6:.2f} MB)")
     if args.plot:
         from fepf_pymunk.render.plots import plot_trajectories
         plot_trajectories(flights, args.plot, follow=plan.follow)
@@ -217,6 +223,9 @@ def add_parsers(sub) -> None:
     run.add_argument("--trajectory", metavar="FILE.csv|FILE.parquet",
                      help="the (first) flight's recorded states, one row per UAV and state: time, uav, x, y, vx, vy, "
                           "flying (and the air and the seen position when disturbed); Parquet needs the parquet extra")
+    run.add_argument("--html", metavar="FILE.html",
+                     help="a self-contained replay page of the (first) flight: play, scrub, zoom, follow a UAV "
+                          "(docs/rendering.md)")
     run.add_argument("--events", metavar="FILE.csv",
                      help="the (first) flight's contacts, arrivals, threshold entries and exits: time, who, where")
     run.add_argument("--video", metavar="FILE.mp4", help="render an H.264 MP4 of the (first) flight")

@@ -1,0 +1,82 @@
+"""One self-contained HTML page per flight (issue 24, docs/rendering.md): the world, the UAVs
+with trails and tau circles, contacts where and when they happened, the summary table,
+and the controls a person expects (play, speed, scrub, step, zoom, pan, fit, follow).
+
+No network access: the script, the style and the data are inline. The data are float32,
+decimated by ``record_every``, deflated (zlib) and base64-encoded; the page inflates them
+with the browser's own ``DecompressionStream``. ``window.replay`` exposes the page's
+state and transform, for the browser tests.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import zlib
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fepf_pymunk.util import atomic
+
+if TYPE_CHECKING:
+    from fepf_pymunk.simulation.flight import Flight
+
+SPEEDS = (0.25, 0.5, 1, 2, 4, 8, 16)
+MAX_UAV_FRAMES = 2_000_000   # (UAV, recorded state) pairs a page carries at most: longer flights are decimated
+PAGE = Path(__file__).with_name("replay.html")
+
+
+def _packed(array: np.ndarray) -> str:
+    """float32, little-endian, deflated, base64."""
+    raw = np.ascontiguousarray(array, dtype="<f4").tobytes()
+    return base64.b64encode(zlib.compress(raw, 9)).decode("ascii")
+
+
+def page_data(flight: "Flight", summary: dict | None = None) -> dict:
+    """What the page draws, as JSON-ready values (the trajectories packed)."""
+    world = flight.world
+    rows, n = flight.positions.shape[:2]
+    stride = max(1, -(-rows * n // MAX_UAV_FRAMES))   # the default decimation, beyond --record-every's
+    keep = np.unique(np.r_[np.arange(0, rows, stride), rows - 1])   # the last state always
+    shapes = []
+    for o in world.obstacles:
+        disc = o.disc()
+        if disc is not None:
+            shapes.append({"name": o.name, "circle": [float(disc[0][0]), float(disc[0][1]), float(disc[1])]})
+        else:
+            shapes.append({"name": o.name, "polygon": np.round(o.outline(), 3).tolist()})
+    positions = flight.positions
+    return {
+        "world": {"name": world.name, "size": [float(v) for v in world.size], "dt": world.dt, "obstacles": shapes},
+        "uavs": [{"name": u.name, "radius": u.radius, "goal": [float(u.goal[0]), float(u.goal[1])],
+                  "speed": u.speed} for u in world.uavs],
+        "controller": flight.controller, "threshold": flight.threshold,
+        "frames": len(keep), "n": n, "stride": int(stride),
+        "times": _packed(flight.times[keep]), "positions": _packed(positions[keep]),
+        "velocities": _packed(flight.velocities[keep]), "active": _packed(flight.active[keep].astype(np.float32)),
+        "contacts": [{"time": c.time, "a": c.a, "b": c.b, "a_index": c.a_index,
+                      "x": float(positions[flight.sample_at(c.time), c.a_index, 0]),
+                      "y": float(positions[flight.sample_at(c.time), c.a_index, 1])} for c in flight.contacts],
+        "routes": [np.round(r, 3).tolist() for r in flight.routes],
+        "air": _packed(flight.air_velocity[keep]) if flight.air_velocity is not None else None,
+        "summary": summary or {},
+        "speeds": list(SPEEDS),
+    }
+
+
+def write_html(flight: "Flight", path: str | Path, summary: dict | None = None) -> int:
+    """The page of ``flight`` into ``path`` (atomically); returns its size in bytes."""
+    data = json.dumps(page_data(flight, summary), separators=(",", ":"))
+    html = PAGE.read_text().replace("/*DATA*/null", data.replace("</", "<\\/"))
+    atomic.write_text(path, html)
+    return len(html.encode())
+
+
+def check_target(path: str | None) -> None:
+    """--html FILE.html, refused before the flight."""
+    atomic.check_target(path, "--html", suffixes=(".html",))
+
+
+__all__ = ["SPEEDS", "check_target", "page_data", "write_html"]

@@ -1,0 +1,112 @@
+"""The replay page in a real browser: Debian's chromium and chromium-driver through
+Selenium, headless. A test that cannot reach a browser fails; it does not skip."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from conftest import WORLDS, run_cli
+
+HEAD_ON = WORLDS / "head-on.toml"
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    binary = shutil.which("chromium")
+    driver_path = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+    assert binary, "Debian's chromium is needed for the browser tests (.ci/run installs it)"
+    options = webdriver.ChromeOptions()
+    options.binary_location = binary
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1000,800",
+                 "--disable-dev-shm-usage"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver = webdriver.Chrome(service=Service(driver_path), options=options)
+    yield driver
+    driver.quit()
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    out = tmp_path_factory.mktemp("html")
+    path = out / "head-on.html"
+    r = run_cli("run", HEAD_ON, "--controller", "direct", "--html", path, "--json", out / "s.json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    return path
+
+
+def _open(browser, path):
+    browser.get(path.as_uri())
+    from selenium.webdriver.support.ui import WebDriverWait
+    WebDriverWait(browser, 20).until(lambda d: d.execute_script("return window.replay && window.replay.ready"))
+
+
+def test_the_page_loads_with_no_console_error_and_no_network_request(browser, page, tmp_path):
+    browser.get_log("browser")   # drop what came before
+    browser.get_log("performance")
+    _open(browser, page)
+    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert errors == []
+    requests = [json.loads(e["message"])["message"] for e in browser.get_log("performance")]
+    urls = [m["params"]["request"]["url"] for m in requests if m["method"] == "Network.requestWillBeSent"]
+    assert all(u.startswith("file://") or u.startswith("data:") or u.startswith("blob:") for u in urls), urls
+    browser.save_screenshot(str(tmp_path / "head-on.png"))
+    assert (tmp_path / "head-on.png").stat().st_size > 1000
+
+
+def test_playing_changes_the_canvas(browser, page):
+    _open(browser, page)
+    before = browser.execute_script("return document.getElementById('view').toDataURL()")
+    browser.execute_script("window.replay.speed = 16; window.replay.togglePlay()")
+    import time
+    time.sleep(1.0)
+    after = browser.execute_script("return document.getElementById('view').toDataURL()")
+    assert browser.execute_script("return window.replay.t") > 1.0 and after != before
+
+
+def test_the_slider_puts_every_uav_where_it_was(browser, page):
+    """At a recorded time, each drawn centre is within one pixel of the recorded position
+    under the page's own transform."""
+    from fepf_pymunk import fly, load_world, make_controller
+    _open(browser, page)
+    world = load_world(HEAD_ON)
+    flight = fly(world, make_controller("direct", world))
+    for k in (0, len(flight.times) // 3, len(flight.times) - 1):
+        t = float(flight.times[k])
+        browser.execute_script(f"window.replay.playing = false; document.getElementById('time').value = {t}; "
+                               "document.getElementById('time').dispatchEvent(new Event('input'))")
+        drawn = np.array(browser.execute_script("return window.replay.drawn"))
+        scale, ox, oy = browser.execute_script("return [window.replay.scale, window.replay.ox, window.replay.oy]")
+        want = np.stack([ox + flight.positions[k, :, 0] * scale, oy - flight.positions[k, :, 1] * scale], axis=1)
+        assert np.abs(drawn - want).max() <= 1.0, (k, drawn, want)
+
+
+def test_clicking_a_uav_opens_its_panel_and_zoom_and_pan_change_the_view(browser, page):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    _open(browser, page)
+    browser.execute_script("window.replay.setTime(5)")
+    x, y = browser.execute_script("return window.replay.drawn[1]")
+    canvas = browser.find_element(By.ID, "view")
+    w, h = canvas.size["width"], canvas.size["height"]
+    ActionChains(browser).move_to_element_with_offset(canvas, x - w / 2, y - h / 2).click().perform()
+    assert browser.find_element(By.ID, "panel-name").text == "west"
+    scale = browser.execute_script("return window.replay.scale")
+    browser.execute_script("window.replay.zoom(1.5, 100, 100)")
+    assert browser.execute_script("return window.replay.scale") == pytest.approx(1.5 * scale)
+    ox = browser.execute_script("return window.replay.ox")
+    ActionChains(browser).move_to_element_with_offset(canvas, 0, 0).click_and_hold().move_by_offset(80, 30) \
+        .release().perform()
+    assert browser.execute_script("return window.replay.ox") != ox
+
+
+def test_a_bad_html_target_is_refused_before_the_flight(tmp_path):
+    r = run_cli("run", HEAD_ON, "--html", tmp_path / "r.htm", "--json", tmp_path / "s.json", "--quiet")
+    assert r.returncode == 2 and "--html: must be named *.html" in r.stderr
+    assert not (tmp_path / "s.json").exists()
