@@ -110,3 +110,28 @@ def test_a_bad_html_target_is_refused_before_the_flight(tmp_path):
     r = run_cli("run", HEAD_ON, "--html", tmp_path / "r.htm", "--json", tmp_path / "s.json", "--quiet")
     assert r.returncode == 2 and "--html: must be named *.html" in r.stderr
     assert not (tmp_path / "s.json").exists()
+
+
+def test_contact_pages_open_before_the_contact_with_the_touching_uav_followed(browser, tmp_path):
+    import csv
+    from selenium.webdriver.common.by import By
+    out = tmp_path / "cmp"
+    assert run_cli("compare", "--controllers", "direct", "--uavs", "10", "--cases", "1", "--workers", "1",
+                   "--out", out, "--quiet").returncode == 0
+    r = run_cli("contacts", out, "--controllers", "direct", "--workers", "1", "--out", tmp_path / "c.csv",
+                "--html", tmp_path / "pages")
+    assert r.returncode == 0, r.stderr
+    first = min((row for row in csv.DictReader(open(tmp_path / "c.csv"))), key=lambda row: float(row["time_s"]))
+    page = tmp_path / "pages" / "direct-uav10-case000.html"
+    assert page.exists() and "direct-uav10-case000.html" in (tmp_path / "pages" / "index.html").read_text()
+    _open(browser, page)
+    t, follow = browser.execute_script("return [window.replay.t, window.replay.follow]")
+    assert t == pytest.approx(max(0.0, float(first["time_s"]) - 1.0), abs=1e-3) and follow >= 0
+    assert browser.find_element(By.ID, "panel-name").text == first["uav"]
+
+
+def test_a_windy_flight_carries_its_air(browser, tmp_path):
+    page = tmp_path / "w.html"
+    assert run_cli("run", HEAD_ON, "--wind", "5,0", "--html", page, "--quiet").returncode == 0
+    _open(browser, page)
+    assert browser.execute_script("return window.replay.air !== null && window.replay.air.length > 0")

@@ -106,9 +106,10 @@ def _sweep(args, controllers, uavs, cases, seed, out) -> int:
 def _cmd_contacts(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.evaluation.compare import case_path, read_rows
-    from fepf_pymunk.evaluation.campaign import Case, case_contacts
+    from fepf_pymunk.evaluation.campaign import Case, case_contacts, case_contacts_page
     from fepf_pymunk.evaluation.contacts import summary, write_rows
     atomic.check_target(args.out, "--out", suffixes=(".csv",))
+    atomic.check_target(args.html, "--html", folder=True)
     check_workers(args.workers, args.out)
     folder = Path(args.folder)
     csv_path = folder / "cases.csv"
@@ -120,13 +121,29 @@ def _cmd_contacts(args) -> int:
                   str(case_path(folder, r["uavs"], r["case"]))) for r in rows]   # the campaign's seed, as flown
     mapper = mapper_for(args.workers, None, args.out)
     try:
-        found = [row for batch in mapper(case_contacts, tasks) for row in batch]
+        if args.html:   # a replay page per contact case, opened a second before its first contact
+            Path(args.html).mkdir(parents=True, exist_ok=True)
+            pages = [Path(args.html) / f"{t.controller}-uav{t.uavs:02d}-case{t.case:03d}.html" for t in tasks]
+            found = [row for batch in mapper(case_contacts_page, list(zip(tasks, pages))) for row in batch]
+            found = [{k: v for k, v in r.items() if k != "page"} for r in found]
+            _index(Path(args.html), tasks, pages)
+        else:
+            found = [row for batch in mapper(case_contacts, tasks) for row in batch]
     finally:
         mapper.close()
     write_rows(Path(args.out), found)
     print(summary(found))
     print(f"wrote {args.out} ({len(found)} contacts in {len(tasks)} flights)")
     return 0
+
+
+def _index(folder: Path, tasks: list, pages: list[Path]) -> None:
+    """DIR/index.html: a link to each contact case's page."""
+    from fepf_pymunk.util import atomic
+    links = "".join(f'<li><a href="{p.name}">{t.controller}, {t.uavs} UAVs, case {t.case}</a></li>'
+                    for t, p in zip(tasks, pages))
+    atomic.write_text(folder / "index.html", f"<!doctype html><meta charset=\"utf-8\"><title>contact cases</title>"
+                                             f"<h1>Contact cases</h1><ul>{links}</ul>\n")
 
 
 def _cmd_matrix(args) -> int:
@@ -177,6 +194,8 @@ def add_parsers(sub) -> None:
     con.add_argument("--controllers", default="fepf1,fepf2")
     con.add_argument("--workers", type=int, default=None)
     con.add_argument("--out", required=True, metavar="FILE.csv")
+    con.add_argument("--html", metavar="DIR", help="also a replay page per contact case (and DIR/index.html), "
+                                                   "opened a second before its first contact, the touching UAV followed")
     con.set_defaults(func=_cmd_contacts)
 
     mat = sub.add_parser("matrix", help="fly worlds with several controllers and tabulate who arrives")

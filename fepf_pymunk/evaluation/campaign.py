@@ -75,6 +75,21 @@ def case_contacts(task: Case) -> list[dict]:
     return classify(flight, controller, label={"controller": task.controller, "uavs": task.uavs, "case": task.case})
 
 
+def case_contacts_page(item: tuple) -> list[dict]:
+    """``case_contacts`` and the replay page of the flight (``item``: the case and the
+    page's path), opened a second before its first contact with the touching UAV followed."""
+    from fepf_pymunk.evaluation.contacts import classify
+    from fepf_pymunk.evaluation.metrics import summarize
+    from fepf_pymunk.render.html import write_html
+    task, page = item
+    _, controller, flight = case_flight(task)
+    first = min(flight.contacts, key=lambda c: c.time) if flight.contacts else None
+    write_html(flight, page, summarize(flight), start=max(0.0, first.time - 1.0) if first else 0.0,
+               follow=first.a_index if first else -1)
+    rows = classify(flight, controller, label={"controller": task.controller, "uavs": task.uavs, "case": task.case})
+    return [{**r, "page": str(page)} for r in rows]
+
+
 def run_campaign(path: Path, tasks: list[Case], key: Callable[[dict], tuple], task_key: Callable[[Case], tuple],
                  chosen: Callable[[dict], bool], read_rows: Callable[[Path], list[dict]],
                  write_rows: Callable[[Path, list[dict]], None], mapper, label: str, progress: bool = True,

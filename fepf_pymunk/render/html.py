@@ -34,8 +34,9 @@ def _packed(array: np.ndarray) -> str:
     return base64.b64encode(zlib.compress(raw, 9)).decode("ascii")
 
 
-def page_data(flight: "Flight", summary: dict | None = None) -> dict:
-    """What the page draws, as JSON-ready values (the trajectories packed)."""
+def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0, follow: int = -1) -> dict:
+    """What the page draws, as JSON-ready values (the trajectories packed); the page opens
+    at ``start`` [s] with UAV ``follow`` followed (-1: none)."""
     world = flight.world
     rows, n = flight.positions.shape[:2]
     stride = max(1, -(-rows * n // MAX_UAV_FRAMES))   # the default decimation, beyond --record-every's
@@ -62,13 +63,14 @@ def page_data(flight: "Flight", summary: dict | None = None) -> dict:
         "routes": [np.round(r, 3).tolist() for r in flight.routes],
         "air": _packed(flight.air_velocity[keep]) if flight.air_velocity is not None else None,
         "summary": summary or {},
-        "speeds": list(SPEEDS),
+        "speeds": list(SPEEDS), "start": {"time": float(start), "follow": int(follow)},
     }
 
 
-def write_html(flight: "Flight", path: str | Path, summary: dict | None = None) -> int:
+def write_html(flight: "Flight", path: str | Path, summary: dict | None = None, start: float = 0.0,
+               follow: int = -1) -> int:
     """The page of ``flight`` into ``path`` (atomically); returns its size in bytes."""
-    data = json.dumps(page_data(flight, summary), separators=(",", ":"))
+    data = json.dumps(page_data(flight, summary, start, follow), separators=(",", ":"))
     html = PAGE.read_text().replace("/*DATA*/null", data.replace("</", "<\\/"))
     atomic.write_text(path, html)
     return len(html.encode())
