@@ -135,3 +135,21 @@ def test_a_windy_flight_carries_its_air(browser, tmp_path):
     assert run_cli("run", HEAD_ON, "--wind", "5,0", "--html", page, "--quiet").returncode == 0
     _open(browser, page)
     assert browser.execute_script("return window.replay.air !== null && window.replay.air.length > 0")
+
+
+def test_compared_flights_are_overlaid_and_each_toggled(browser, tmp_path):
+    from selenium.webdriver.common.by import By
+    page = tmp_path / "cmp.html"
+    r = run_cli("run", HEAD_ON, "--compare", "epf,direct", "--html", page, "--quiet")
+    assert r.returncode == 0, r.stderr
+    _open(browser, page)
+    assert browser.execute_script("return window.replay.layers.map((L) => L.name)") == ["direct"]
+    boxes = browser.find_elements(By.CSS_SELECTOR, "#layers input")
+    assert len(boxes) == 2
+    browser.execute_script("window.replay.setTime(10)")
+    with_both = browser.execute_script("return document.getElementById('view').toDataURL()")
+    boxes[1].click()   # the overlaid flight off
+    assert browser.execute_script("return window.replay.layers[0].visible") is False
+    assert browser.execute_script("return document.getElementById('view').toDataURL()") != with_both
+    boxes[0].click()   # the first flight off: nothing of it drawn
+    assert browser.execute_script("return window.replay.drawn.length") == 0

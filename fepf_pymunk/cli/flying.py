@@ -124,7 +124,7 @@ def _write_outputs(args, plan: _RunPlan, flights: list, summaries: list[dict]) -
             print(f"wrote {args.events} ({write_events(flights[0], args.events)} events)")
     if args.html:
         from fepf_pymunk.render.html import write_html
-        size = write_html(flights[0], args.html, summaries[0])
+        size = write_html(flights[0], args.html, summaries[0], others=tuple(flights[1:]))   # --compare: overlaid
         print(f"wrote {args.html} ({size / 1e6:.2f} MB)")
     if args.plot:
         from fepf_pymunk.render.plots import plot_trajectories

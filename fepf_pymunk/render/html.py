@@ -67,10 +67,24 @@ def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0,
     }
 
 
+def overlay(flight: "Flight") -> dict:
+    """Another controller's flight of the same world, drawn over the first (``run --compare``)."""
+    rows, n = flight.positions.shape[:2]
+    stride = max(1, -(-rows * n // MAX_UAV_FRAMES))
+    keep = np.unique(np.r_[np.arange(0, rows, stride), rows - 1])
+    return {"controller": flight.controller, "times": _packed(flight.times[keep]),
+            "positions": _packed(flight.positions[keep]), "active": _packed(flight.active[keep].astype(np.float32)),
+            "contacts": [{"time": c.time, "x": float(flight.positions[flight.sample_at(c.time), c.a_index, 0]),
+                          "y": float(flight.positions[flight.sample_at(c.time), c.a_index, 1])} for c in flight.contacts]}
+
+
 def write_html(flight: "Flight", path: str | Path, summary: dict | None = None, start: float = 0.0,
-               follow: int = -1) -> int:
-    """The page of ``flight`` into ``path`` (atomically); returns its size in bytes."""
-    data = json.dumps(page_data(flight, summary, start, follow), separators=(",", ":"))
+               follow: int = -1, others: tuple = ()) -> int:
+    """The page of ``flight`` into ``path`` (atomically), ``others`` (flights of the same
+    world) overlaid, each toggled; returns its size in bytes."""
+    page = page_data(flight, summary, start, follow)
+    page["overlays"] = [overlay(f) for f in others]
+    data = json.dumps(page, separators=(",", ":"))
     html = PAGE.read_text().replace("/*DATA*/null", data.replace("</", "<\\/"))
     atomic.write_text(path, html)
     return len(html.encode())
