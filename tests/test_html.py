@@ -153,3 +153,18 @@ def test_compared_flights_are_overlaid_and_each_toggled(browser, tmp_path):
     assert browser.execute_script("return document.getElementById('view').toDataURL()") != with_both
     boxes[0].click()   # the first flight off: nothing of it drawn
     assert browser.execute_script("return window.replay.drawn.length") == 0
+
+
+def test_a_followed_uav_shows_its_rules_over_time(browser, tmp_path):
+    page = tmp_path / "f.html"
+    r = run_cli("run", HEAD_ON, "--controller", "fepf1", "--follow", "east", "--html", page, "--quiet")
+    assert r.returncode == 0, r.stderr
+    _open(browser, page)
+    assert browser.execute_script("return window.replay.follow") == 0
+    browser.execute_script("window.replay.setTime(3)")
+    x3 = browser.execute_script("return window.replay.rulesDrawn")
+    browser.execute_script("window.replay.setTime(12)")
+    assert browser.execute_script("return !document.getElementById('rules').hidden")
+    assert browser.execute_script("return window.replay.rulesDrawn") > x3   # the cursor tracks the slider
+    strengths = browser.execute_script("return Array.from(window.replay.rules.a.slice(0, 9))")
+    assert max(strengths) > 0

@@ -67,8 +67,9 @@ def _follow(args, world) -> int | None:
     """--follow UAV: its index, checked once for the video, the snapshot and the plot."""
     if args.follow is None:
         return None
-    if not (args.video or args.snapshot or args.plot):
-        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot or --plot too")
+    if not (args.video or args.snapshot or args.plot or args.html):
+        raise InputError(args.world, "--follow", "follows a UAV in the picture: give --video, --snapshot, --plot or "
+                                                 "--html too")
     names = [u.name for u in world.uavs]
     if args.follow not in names:
         raise InputError(world.source, "--follow", f"no UAV named {args.follow!r} (choose from {', '.join(names)})")
@@ -90,9 +91,10 @@ def _fly_all(args, plan: _RunPlan) -> tuple[list, list[dict]]:
         if args.explain and not flights:
             from fepf_pymunk.controllers.explain import explain_request
             watch = explaining = explain_request(controller, world, args.explain)
-        elif (plan.video is not None or args.snapshot) and not flights:  # the pictures show the first flight
+        elif (plan.video is not None or args.snapshot or (args.html and args.follow)) and not flights:
+            # the pictures show the first flight
             from fepf_pymunk.simulation.flight import Watch
-            watch = Watch(follow=plan.follow, start=0.0 if plan.video is not None else plan.snapshot_t)
+            watch = Watch(follow=plan.follow, start=0.0 if plan.video is not None or args.html else plan.snapshot_t)
         flight = fly(world, controller, seed=args.seed, record_every=args.record_every, budget=plan.budget,
                      progress=not args.quiet, watch=watch)
         flights.append(flight)
@@ -124,7 +126,8 @@ def _write_outputs(args, plan: _RunPlan, flights: list, summaries: list[dict]) -
             print(f"wrote {args.events} ({write_events(flights[0], args.events)} events)")
     if args.html:
         from fepf_pymunk.render.html import write_html
-        size = write_html(flights[0], args.html, summaries[0], others=tuple(flights[1:]))   # --compare: overlaid
+        size = write_html(flights[0], args.html, summaries[0], follow=-1 if plan.follow is None else plan.follow,
+                          others=tuple(flights[1:]))   # --compare: overlaid
         print(f"wrote {args.html} ({size / 1e6:.2f} MB)")
     if args.plot:
         from fepf_pymunk.render.plots import plot_trajectories

@@ -64,7 +64,33 @@ def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0,
         "air": _packed(flight.air_velocity[keep]) if flight.air_velocity is not None else None,
         "summary": summary or {},
         "speeds": list(SPEEDS), "start": {"time": float(start), "follow": int(follow)},
+        "rules": rule_strengths(flight, keep),
     }
+
+
+def rule_strengths(flight: "Flight", keep: np.ndarray) -> dict | None:
+    """The followed UAV's firing strengths at each kept state (a ``--follow`` flight of a
+    fuzzy controller): FIS 1's nine attractive rules, and FIS 2's nine repulsive rules at
+    their strongest over the obstacles it weighs; None without recorded decisions."""
+    steps = flight.recorded_steps[keep] if len(flight.recorded_steps) else keep
+    first = next((d.rules for d in flight.decisions.values() if d.rules is not None), None)
+    if first is None:
+        return None
+    texts = [t for t, _ in first["attractive_rules"]]
+    rep_texts: list[str] = []
+    a = np.full((len(keep), 9), np.nan)
+    r = np.full((len(keep), 9), np.nan)
+    for row, step in enumerate(steps):
+        d = flight.decisions.get(int(step))
+        if d is None or d.rules is None:
+            continue
+        a[row, :len(d.rules["attractive_rules"])] = [s for _, s in d.rules["attractive_rules"]]
+        r[row] = 0.0
+        for o in d.rules["obstacles"]:
+            rep_texts = rep_texts or [t for t, _ in o["rules"]]
+            r[row, :len(o["rules"])] = np.maximum(r[row, :len(o["rules"])], [s for _, s in o["rules"]])
+    return {"uav": int(first["uav"]), "attractive": texts, "repulsive": rep_texts,
+            "a": _packed(a), "r": _packed(r)}
 
 
 def overlay(flight: "Flight") -> dict:
