@@ -124,6 +124,8 @@ def test_contact_pages_open_before_the_contact_with_the_touching_uav_followed(br
     first = min((row for row in csv.DictReader(open(tmp_path / "c.csv"))), key=lambda row: float(row["time_s"]))
     page = tmp_path / "pages" / "direct-uav10-case000.html"
     assert page.exists() and "direct-uav10-case000.html" in (tmp_path / "pages" / "index.html").read_text()
+    report = (out / "report.md").read_text()
+    assert "## Contact cases, replayed" in report and "direct-uav10-case000.html" in report
     _open(browser, page)
     t, follow = browser.execute_script("return [window.replay.t, window.replay.follow]")
     assert t == pytest.approx(max(0.0, float(first["time_s"]) - 1.0), abs=1e-3) and follow >= 0

@@ -127,6 +127,7 @@ def _cmd_contacts(args) -> int:
             found = [row for batch in mapper(case_contacts_page, list(zip(tasks, pages))) for row in batch]
             found = [{k: v for k, v in r.items() if k != "page"} for r in found]
             _index(Path(args.html), tasks, pages)
+            _link_report(folder, tasks, pages)
         else:
             found = [row for batch in mapper(case_contacts, tasks) for row in batch]
     finally:
@@ -144,6 +145,20 @@ def _index(folder: Path, tasks: list, pages: list[Path]) -> None:
                     for t, p in zip(tasks, pages))
     atomic.write_text(folder / "index.html", f"<!doctype html><meta charset=\"utf-8\"><title>contact cases</title>"
                                              f"<h1>Contact cases</h1><ul>{links}</ul>\n")
+
+
+def _link_report(folder: Path, tasks: list, pages: list[Path]) -> None:
+    """The comparison's report.md links each contact case's page (its section replaced on a rerun)."""
+    import os
+    from fepf_pymunk.util import atomic
+    report = folder / "report.md"
+    if not report.is_file():
+        return
+    head = "## Contact cases, replayed"
+    text = report.read_text().split("\n" + head + "\n")[0].rstrip("\n")
+    links = [f"- [{t.controller}, {t.uavs} UAVs, case {t.case}]({Path(os.path.relpath(p, folder)).as_posix()})"
+             for t, p in zip(tasks, pages)]
+    atomic.write_text(report, text + "\n\n" + head + "\n\n" + "\n".join(links) + "\n")
 
 
 def _cmd_matrix(args) -> int:
