@@ -106,7 +106,7 @@ def _sweep(args, controllers, uavs, cases, seed, out) -> int:
 def _cmd_contacts(args) -> int:
     from fepf_pymunk.util import atomic
     from fepf_pymunk.evaluation.compare import case_path, read_rows
-    from fepf_pymunk.evaluation.campaign import Case, case_contacts, case_contacts_page
+    from fepf_pymunk.evaluation.campaign import Case, campaign_seed, case_contacts, case_contacts_page
     from fepf_pymunk.evaluation.contacts import summary, write_rows
     atomic.check_target(args.out, "--out", suffixes=(".csv",))
     atomic.check_target(args.html, "--html", folder=True)
@@ -117,7 +117,7 @@ def _cmd_contacts(args) -> int:
         raise InputError(str(csv_path), "cases.csv", "no comparison here: run `compare --out` into this folder first")
     wanted = controller_names(args.controllers, str(csv_path), "--controllers")
     rows = [r for r in read_rows(csv_path) if r["controller"] in wanted and r["contacts"] > 0]
-    tasks = [Case(r["controller"], r["uavs"], r["case"], (r["seed"] - r["uavs"] * 1_000 - r["case"]) // 1_000_000,
+    tasks = [Case(r["controller"], r["uavs"], r["case"], campaign_seed(r["seed"], r["uavs"], r["case"]),
                   str(case_path(folder, r["uavs"], r["case"]))) for r in rows]   # the campaign's seed, as flown
     mapper = mapper_for(args.workers, None, args.out)
     try:

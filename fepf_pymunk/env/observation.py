@@ -56,28 +56,12 @@ class Rays:
         self.b = np.concatenate([b[keep], walls[:, 1]])
 
     def cast(self, origins: np.ndarray) -> np.ndarray:
-        """(N, R) distance [m] along each ray to the first surface, at most the range."""
-        d = self.directions[None, :, None, :]                 # (1, R, 1, 2)
-        o = origins[:, None, None, :]                         # (N, 1, 1, 2)
-        best = np.full((len(origins), len(self.directions)), self.spec.ray_range)
-        if len(self.a):   # segments: o + t d = a + s (b - a), t >= 0, 0 <= s <= 1
-            e = (self.b - self.a)[None, None]                  # (1, 1, S, 2)
-            q = self.a[None, None] - o                         # (N, 1, S, 2)
-            den = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = (q[..., 0] * e[..., 1] - q[..., 1] * e[..., 0]) / den
-                s = (q[..., 0] * d[..., 1] - q[..., 1] * d[..., 0]) / den
-            hit = (np.abs(den) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
-            best = np.minimum(best, np.where(hit, t, np.inf).min(axis=2))
-        if len(self.centres):   # circles: |o + t d - c| = r
-            oc = o[:, :, :, :] - self.centres[None, None]      # (N, 1, C, 2)
-            bq = (oc * d).sum(axis=3)
-            cq = (oc * oc).sum(axis=3) - self.radii[None, None] ** 2
-            disc = bq * bq - cq
-            root = np.sqrt(np.maximum(disc, 0.0))
-            t = np.where(-bq - root >= 0, -bq - root, -bq + root)
-            best = np.minimum(best, np.where((disc >= 0) & (t >= 0), t, np.inf).min(axis=2))
-        return np.minimum(best, self.spec.ray_range)
+        """(N, R) distance [m] along each ray to the first surface, at most the range (the
+        observation kernel's own ray, ``_ray``, against every segment and circle)."""
+        out = np.empty((len(origins), len(self.directions)))
+        _cast(np.ascontiguousarray(origins, dtype=float), self.directions, self.a, self.b, self.centres, self.radii,
+              float(self.spec.ray_range), out)
+        return out
 
 
 def observe_agents(obs: Observation, rays: Rays, spec: ObservationSpec) -> np.ndarray:
@@ -127,6 +111,15 @@ def _ray(ox, oy, dx, dy, seg_a, seg_b, centres, radii, ray_range, segs, n_segs, 
         if t >= 0.0 and t < best:
             best = t
     return best
+
+
+@njit(cache=True)
+def _cast(origins, dirs, seg_a, seg_b, centres, radii, ray_range, out):
+    segs, circs = np.arange(seg_a.shape[0]), np.arange(centres.shape[0])
+    for i in range(origins.shape[0]):
+        for r in range(dirs.shape[0]):
+            out[i, r] = _ray(origins[i, 0], origins[i, 1], dirs[r, 0], dirs[r, 1], seg_a, seg_b, centres, radii,
+                             ray_range, segs, len(segs), circs, len(circs))
 
 
 @njit(cache=True, _nrt=False)

@@ -130,13 +130,15 @@ class UavParallelEnv(ParallelEnv):
         threshold = self.pilot.threshold or Uncertainty().tau1
         self.loop = _Loop(world, self.pilot, seed, limit, float(threshold), None, 1, THRESHOLD_READING, None,
                           world.disturbance)
-        self.rays = Rays(world.steering_set, world.size, self.spec, np.array([u.goal for u in world.uavs], dtype=float))
+        self._goals = np.array([u.goal for u in world.uavs], dtype=float)
+        self.rays = Rays(world.steering_set, world.size, self.spec, self._goals)
         self._obs = self.loop.observe()
         self._seen = (0, len(self.loop.entries))
         self._togo = self._to_go(self._obs)
         self.agents = [a for a, flying in zip(self.possible_agents, self._obs.active) if flying]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._names = [u.name for u in world.uavs]
+        self._by_name = {name: i for i, name in enumerate(self._names)}
         self._contacts = np.zeros(len(self.possible_agents))
         vectors = observe_agents(self._obs, self.rays, self.spec)
         return {a: vectors[self._index[a]] for a in self.agents}, self._infos(self.agents)
@@ -146,7 +148,7 @@ class UavParallelEnv(ParallelEnv):
         assert loop is not None
         if loop.follower is not None:
             return np.asarray(loop.follower.togo, dtype=float).copy()
-        return np.hypot(*(np.array([u.goal for u in self.world.uavs]) - obs.positions).T)
+        return np.hypot(*(self._goals - obs.positions).T)
 
     def _infos(self, agents: list[str]) -> dict:
         """Each agent's metrics so far: where it is on its way, its path, whether it is
@@ -173,11 +175,10 @@ class UavParallelEnv(ParallelEnv):
         loop.act(self._obs)
         loop.record()
         contacts = np.zeros(len(self.possible_agents))
-        names = {u.name: i for i, u in enumerate(self.world.uavs)}
         for c in loop.air.contacts[n_contacts:]:
             for who in (c.a, c.b):
-                if who in names:
-                    contacts[names[who]] += 1
+                if who in self._by_name:
+                    contacts[self._by_name[who]] += 1
         entries = np.zeros(len(self.possible_agents))
         for e in loop.entries[n_entries:]:
             entries[e.index] += 1

@@ -23,6 +23,11 @@ def case_seed(seed: int, uavs: int, case: int) -> int:
     return seed * 1_000_000 + uavs * 1_000 + case
 
 
+def campaign_seed(case_seed: int, uavs: int, case: int) -> int:
+    """The campaign's seed a case seed came from (``case_seed``'s inverse)."""
+    return (case_seed - uavs * 1_000 - case) // 1_000_000
+
+
 @dataclass(frozen=True)
 class Case:
     """One flight of a campaign: a controller on a case file; ``seed`` the campaign's
@@ -113,4 +118,4 @@ def run_campaign(path: Path, tasks: list[Case], key: Callable[[dict], tuple], ta
     return [r for r in read_rows(path) if chosen(r)]
 
 
-__all__ = ["BATCH_FLIGHTS", "CSV_METRICS", "Case", "case_seed", "case_contacts", "case_flight", "case_row", "run_campaign"]
+__all__ = ["BATCH_FLIGHTS", "CSV_METRICS", "Case", "campaign_seed", "case_seed", "case_contacts", "case_flight", "case_row", "run_campaign"]

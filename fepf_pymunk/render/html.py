@@ -28,6 +28,14 @@ MAX_UAV_FRAMES = 2_000_000   # (UAV, recorded state) pairs a page carries at mos
 PAGE = Path(__file__).with_name("replay.html")
 
 
+def _kept(flight: "Flight") -> np.ndarray:
+    """The recorded states a page carries: every ``stride``-th so that at most
+    MAX_UAV_FRAMES (UAV, state) pairs remain (the default decimation), and the last."""
+    rows, n = flight.positions.shape[:2]
+    stride = max(1, -(-rows * n // MAX_UAV_FRAMES))
+    return np.unique(np.r_[np.arange(0, rows, stride), rows - 1])
+
+
 def _packed(array: np.ndarray) -> str:
     """float32, little-endian, deflated, base64."""
     raw = np.ascontiguousarray(array, dtype="<f4").tobytes()
@@ -38,9 +46,8 @@ def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0,
     """What the page draws, as JSON-ready values (the trajectories packed); the page opens
     at ``start`` [s] with UAV ``follow`` followed (-1: none)."""
     world = flight.world
-    rows, n = flight.positions.shape[:2]
-    stride = max(1, -(-rows * n // MAX_UAV_FRAMES))   # the default decimation, beyond --record-every's
-    keep = np.unique(np.r_[np.arange(0, rows, stride), rows - 1])   # the last state always
+    n = flight.positions.shape[1]
+    keep = _kept(flight)   # the default decimation, beyond --record-every's
     shapes = []
     for o in world.obstacles:
         disc = o.disc()
@@ -54,7 +61,7 @@ def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0,
         "uavs": [{"name": u.name, "radius": u.radius, "goal": [float(u.goal[0]), float(u.goal[1])],
                   "speed": u.speed} for u in world.uavs],
         "controller": flight.controller, "threshold": flight.threshold,
-        "frames": len(keep), "n": n, "stride": int(stride),
+        "frames": len(keep), "n": n,
         "times": _packed(flight.times[keep]), "positions": _packed(positions[keep]),
         "velocities": _packed(flight.velocities[keep]), "active": _packed(flight.active[keep].astype(np.float32)),
         "contacts": [{"time": c.time, "a": c.a, "b": c.b, "a_index": c.a_index,
@@ -95,9 +102,7 @@ def rule_strengths(flight: "Flight", keep: np.ndarray) -> dict | None:
 
 def overlay(flight: "Flight") -> dict:
     """Another controller's flight of the same world, drawn over the first (``run --compare``)."""
-    rows, n = flight.positions.shape[:2]
-    stride = max(1, -(-rows * n // MAX_UAV_FRAMES))
-    keep = np.unique(np.r_[np.arange(0, rows, stride), rows - 1])
+    keep = _kept(flight)
     return {"controller": flight.controller, "times": _packed(flight.times[keep]),
             "positions": _packed(flight.positions[keep]), "active": _packed(flight.active[keep].astype(np.float32)),
             "contacts": [{"time": c.time, "x": float(flight.positions[flight.sample_at(c.time), c.a_index, 0]),

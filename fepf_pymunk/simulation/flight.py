@@ -485,8 +485,8 @@ class _Loop:
         """After the physics: the step's book (paths, arrivals, exits, separations), the
         arrived UAVs parked, the state kept."""
         air, k, world = self.air, self.k, self.world
-        before, flying = self.slot_pos[self.step_count if k == 1 else self.step_count & 1], \
-            self.slot_act[self.step_count if k == 1 else self.step_count & 1]
+        s0 = self.step_count if k == 1 else self.step_count & 1
+        before, flying = self.slot_pos[s0], self.slot_act[s0]
         self.step_count = step = self.step_count + 1
         s1 = step if k == 1 else step & 1
         now = self.slot_pos[s1]
