@@ -42,9 +42,14 @@ def page(tmp_path_factory):
 
 
 def _open(browser, path):
-    browser.get(path.as_uri())
+    """Open a page, wait until it has drawn, check that it logged no error, and keep a
+    screenshot of it beside it (under the test's output folder)."""
     from selenium.webdriver.support.ui import WebDriverWait
+    browser.get_log("browser")   # drop what the last page logged
+    browser.get(path.as_uri())
     WebDriverWait(browser, 20).until(lambda d: d.execute_script("return window.replay && window.replay.ready"))
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+    browser.save_screenshot(str(path.with_suffix(".png")))
 
 
 def test_the_page_loads_with_no_console_error_and_no_network_request(browser, page, tmp_path):
@@ -97,6 +102,13 @@ def test_clicking_a_uav_opens_its_panel_and_zoom_and_pan_change_the_view(browser
     w, h = canvas.size["width"], canvas.size["height"]
     ActionChains(browser).move_to_element_with_offset(canvas, x - w / 2, y - h / 2).click().perform()
     assert browser.find_element(By.ID, "panel-name").text == "west"
+    from fepf_pymunk import fly, load_world, make_controller
+    world = load_world(HEAD_ON)
+    flight = fly(world, make_controller("direct", world))
+    k = flight.sample_at(5.0)
+    gap = np.hypot(*(flight.positions[:k + 1, 1] - flight.positions[:k + 1, 0]).T) - world.uavs[0].radius - world.uavs[1].radius
+    gap = gap[(flight.active[:k + 1, 0] & flight.active[:k + 1, 1]).astype(bool)].min()
+    assert f"smallest gap so far {gap:.2f} m" in browser.find_element(By.ID, "panel").text
     scale = browser.execute_script("return window.replay.scale")
     browser.execute_script("window.replay.zoom(1.5, 100, 100)")
     assert browser.execute_script("return window.replay.scale") == pytest.approx(1.5 * scale)
@@ -170,3 +182,29 @@ def test_a_followed_uav_shows_its_rules_over_time(browser, tmp_path):
     assert browser.execute_script("return window.replay.rulesDrawn") > x3   # the cursor tracks the slider
     strengths = browser.execute_script("return Array.from(window.replay.rules.a.slice(0, 9))")
     assert max(strengths) > 0
+    from selenium.webdriver.common.by import By
+    now = browser.find_element(By.ID, "rules-now").text   # the rule firing hardest, in words
+    assert now.startswith("FIS 1: If GOALDIST is") and "FIS 2:" in now
+
+
+def test_a_followed_uav_shows_the_merged_ellipses_it_steers_by(browser, tmp_path):
+    """worlds/training.toml: UAV3 meets two obstacles blocking symmetrically and steers by
+    them as one ellipse (15.5-24 s); drawn where the controller put it, thick for UAV3."""
+    from selenium.webdriver.common.by import By
+    from fepf_pymunk import load_world, make_controller
+    page = tmp_path / "training.html"
+    r = run_cli("run", WORLDS / "training.toml", "--controller", "fepf1", "--follow", "UAV3", "--html", page, "--quiet")
+    assert r.returncode == 0, r.stderr
+    _open(browser, page)
+    world = load_world(WORLDS / "training.toml")
+    (ellipse,) = make_controller("fepf1", world).ellipses
+    browser.execute_script("window.replay.setTime(1)")   # before anyone steers by it
+    assert browser.execute_script("return window.replay.ellipsesDrawn") == []
+    browser.execute_script("window.replay.setTime(20)")
+    drawn = browser.execute_script("return window.replay.ellipsesDrawn")
+    scale, ox, oy = browser.execute_script("return [window.replay.scale, window.replay.ox, window.replay.oy]")
+    assert len(drawn) == 1 and drawn[0][0] == 0
+    assert drawn[0][1:] == pytest.approx([ox + ellipse.center[0] * scale, oy - ellipse.center[1] * scale], abs=1.0)
+    assert browser.find_element(By.ID, "panel-name").text == "UAV3"
+    assert browser.find_element(By.ID, "panel-weighed").text == "1"
+    browser.save_screenshot(str(tmp_path / "training-merged.png"))

@@ -138,7 +138,8 @@ class Fepf:
                 label = f"merged ellipse of obstacles {pair.first} and {pair.second}"
             else:
                 label = f"obstacle {obs.obstacles.names[other]}"
-            obstacles.append({"obstacle": label, "OBSDIST": float(inter.clearance[row]),
+            obstacles.append({"obstacle": label, "ellipse": int(other) if kind == KIND_MERGED else None,
+                              "OBSDIST": float(inter.clearance[row]),
                               "ANGDIFF": float(inter.angdiff[row]), "m_r": float(m_r[n]),
                               "rules": [(t, float(s)) for t, s in zip(texts2, w2[n])]})
         return {"uav": uav, "time": float(obs.time), "GOALDIST": float(goal[uav]), "VELDIFF": float(vel[uav]),

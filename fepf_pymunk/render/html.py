@@ -72,7 +72,24 @@ def page_data(flight: "Flight", summary: dict | None = None, start: float = 0.0,
         "summary": summary or {},
         "speeds": list(SPEEDS), "start": {"time": float(start), "follow": int(follow)},
         "rules": rule_strengths(flight, keep),
+        "ellipses": [[float(e.center[0]), float(e.center[1]), float(e.semi_major), float(e.semi_minor),
+                      float(e.angle)] for e in flight.ellipses],
+        "merged": merged_in_use(flight, keep),
     }
+
+
+def merged_in_use(flight: "Flight", keep: np.ndarray) -> list | None:
+    """At each kept state, the blocking pairs some UAV steers by as one ellipse (indices
+    into the page's ``ellipses``; None where the loop did not watch), or None for a flight
+    recorded without ``--follow`` or without ellipses."""
+    if not flight.ellipses or not flight.decisions:
+        return None
+    steps = flight.recorded_steps[keep] if len(flight.recorded_steps) else keep
+    out: list = []
+    for step in steps:
+        d = flight.decisions.get(int(step))
+        out.append(None if d is None else list(d.merged))
+    return out
 
 
 def rule_strengths(flight: "Flight", keep: np.ndarray) -> dict | None:
@@ -87,17 +104,19 @@ def rule_strengths(flight: "Flight", keep: np.ndarray) -> dict | None:
     rep_texts: list[str] = []
     a = np.full((len(keep), 9), np.nan)
     r = np.full((len(keep), 9), np.nan)
+    weighed: list = [None] * len(keep)   # the merged ellipses the followed UAV weighs
     for row, step in enumerate(steps):
         d = flight.decisions.get(int(step))
         if d is None or d.rules is None:
             continue
         a[row, :len(d.rules["attractive_rules"])] = [s for _, s in d.rules["attractive_rules"]]
         r[row] = 0.0
+        weighed[row] = [o["ellipse"] for o in d.rules["obstacles"] if o.get("ellipse") is not None]
         for o in d.rules["obstacles"]:
             rep_texts = rep_texts or [t for t, _ in o["rules"]]
             r[row, :len(o["rules"])] = np.maximum(r[row, :len(o["rules"])], [s for _, s in o["rules"]])
     return {"uav": int(first["uav"]), "attractive": texts, "repulsive": rep_texts,
-            "a": _packed(a), "r": _packed(r)}
+            "a": _packed(a), "r": _packed(r), "weighed": weighed}
 
 
 def overlay(flight: "Flight") -> dict:
