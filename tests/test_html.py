@@ -122,6 +122,14 @@ def test_a_bad_html_target_is_refused_before_the_flight(tmp_path):
     r = run_cli("run", HEAD_ON, "--html", tmp_path / "r.htm", "--json", tmp_path / "s.json", "--quiet")
     assert r.returncode == 2 and "--html: must be named *.html" in r.stderr
     assert not (tmp_path / "s.json").exists()
+    blocker = tmp_path / "a-file"   # a folder that cannot be made: its parent is a file
+    blocker.write_text("x")
+    r = run_cli("run", HEAD_ON, "--html", blocker / "r.html", "--json", tmp_path / "s.json", "--quiet")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--html" in r.stderr, r.stderr
+    assert "is a file, not a folder" in r.stderr and not (tmp_path / "s.json").exists()
+    r = run_cli("contacts", tmp_path, "--out", tmp_path / "c.csv", "--html", blocker)
+    assert r.returncode == 2 and "--html" in r.stderr and "not a folder" in r.stderr, r.stderr
+    assert not (tmp_path / "c.csv").exists()
 
 
 def test_contact_pages_open_before_the_contact_with_the_touching_uav_followed(browser, tmp_path):
