@@ -216,3 +216,35 @@ def test_a_followed_uav_shows_the_merged_ellipses_it_steers_by(browser, tmp_path
     assert browser.find_element(By.ID, "panel-name").text == "UAV3"
     assert browser.find_element(By.ID, "panel-weighed").text == "1"
     browser.save_screenshot(str(tmp_path / "training-merged.png"))
+
+
+def test_the_keyboard_and_the_speed_menu_drive_the_page(browser, page):
+    """Space plays and pauses, the arrows step one recorded state, + and - zoom, and the
+    speed menu offers 0.25x to 16x."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import Select
+    _open(browser, page)
+    body = browser.find_element(By.TAG_NAME, "body")
+    browser.execute_script("window.replay.setTime(2)")
+    body.send_keys(Keys.ARROW_RIGHT)
+    dt = browser.execute_script("return window.replay.times[1] - window.replay.times[0]")
+    assert browser.execute_script("return window.replay.t") == pytest.approx(2 + dt, abs=1e-4)
+    body.send_keys(Keys.ARROW_LEFT)
+    body.send_keys(Keys.ARROW_LEFT)
+    assert browser.execute_script("return window.replay.t") == pytest.approx(2 - dt, abs=1e-4)
+    scale = browser.execute_script("return window.replay.scale")
+    body.send_keys("+")
+    assert browser.execute_script("return window.replay.scale") == pytest.approx(1.2 * scale)
+    body.send_keys("-")
+    assert browser.execute_script("return window.replay.scale") == pytest.approx(scale)
+    speeds = Select(browser.find_element(By.ID, "speed"))
+    assert [o.text for o in speeds.options] == ["0.25x", "0.5x", "1x", "2x", "4x", "8x", "16x"]
+    speeds.select_by_visible_text("4x")
+    assert browser.execute_script("return window.replay.speed") == 4
+    body.send_keys(" ")
+    assert browser.execute_script("return window.replay.playing")
+    body.send_keys(" ")
+    assert not browser.execute_script("return window.replay.playing")
+    browser.find_element(By.ID, "fit").click()
+    assert browser.execute_script("return window.replay.scale") == pytest.approx(scale)
