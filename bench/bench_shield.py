@@ -1,13 +1,13 @@
 """What the safety filter adds to a whole FEPF flight (issue 21's speed target: at most 20 %).
 
-    python bench/bench_shield.py [--repeats 3] [--long-steps 600]
+    python bench/bench_shield.py [--repeats 3] [--long-steps N]
 
 The paper's kind of world (`generate --uavs N --seed 1`: the region grows with sqrt(N)
 beyond 14 UAVs) flown by FEPF1 and by FEPF1+shield, alternately in one process, the
-median wall time of each: 14 and 100 UAVs whole flights; 1,000 UAVs its first
-``--long-steps`` control steps (a whole 1,000-UAV flight is about 14 minutes; the
-filter's cost per step does not grow with the flight). Printed beside each other as a
-ratio, with the filter's own share of the shielded flight (``Flight.clock["shield"]``).
+median wall time of each: whole flights to the last arrival at 14, 100 and 1,000 UAVs
+(``--long-steps N``: the 1,000-UAV flights stop after N control steps). Printed beside
+each other as a ratio, with the filter's own share of the shielded flight
+(``Flight.clock["shield"]``).
 """
 
 from __future__ import annotations
@@ -36,12 +36,12 @@ def timed(world, name: str, max_time):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--long-steps", type=int, default=600)
+    ap.add_argument("--long-steps", type=int, default=0, help="stop the 1,000-UAV flights after N steps (0: whole)")
     args = ap.parse_args()
     print(f"{'flight':<44} {'FEPF1+shield':>13} {'FEPF1':>9} {'ratio':>7} {'target':>7}  filter share, interventions")
     for n in (14, 100, 1000):
         world = generate(n, 1)
-        max_time = None if n < 1000 else args.long_steps * world.dt
+        max_time = args.long_steps * world.dt if n == 1000 and args.long_steps else None
         for name in ("fepf1", "fepf1+shield"):   # numba's cache loaded, routes none: nothing built in a timed flight
             fly(world, make_controller(name, world), max_time=5 * world.dt)
         plain, shielded, last = [], [], None
