@@ -2,7 +2,7 @@
 
     python bench/bench_disturbance.py [--sizes 14,100] [--repeats 5]
 
-For each size (`generate --uavs N --seed 1`), interleaved, best of ``--repeats``: FEPF1
+For each size (`generate(N, seed=1)`: 6 obstacles at every N), interleaved, best of ``--repeats``: FEPF1
 flown calm, with moderate Dryden turbulence alone, and at the sweep's "moderate" level
 (steady wind, turbulence, random gusts, sensing noise), in simulated seconds per wall
 second. Target (issue 16): turbulence at least 0.8x the calm speed.

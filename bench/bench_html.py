@@ -2,8 +2,8 @@
 
     python bench/bench_html.py [--long-steps N]
 
-A 14-UAV flight to its last arrival (`generate --uavs 14 --seed 1`, FEPF1): the page's
-size (target <= 2 MB). A 1,000-UAV flight (`generate --uavs 1000 --seed 1`, FEPF1) to its
+A 14-UAV flight to its last arrival (`generate(14, 1)`, FEPF1): the page's
+size (target <= 2 MB). A 1,000-UAV flight (`generate(1000, 1)`: 6 obstacles, FEPF1) to its
 last arrival (about 6 s of flying on 2 cores; ``--long-steps N`` stops it after N control
 steps): the page's size with the default decimation,
 render.html.MAX_UAV_FRAMES (target <= 50 MB), and the frame rate while playing it at 16x

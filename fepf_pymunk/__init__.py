@@ -41,6 +41,8 @@ _EXPORTS = {   # name -> the module that defines it
     "Flight": "fepf_pymunk.simulation.flight",
     "ShieldParams": "fepf_pymunk.simulation.shield",
     "Shielded": "fepf_pymunk.simulation.shield",
+    "TrackerParams": "fepf_pymunk.simulation.tracking",
+    "Tracked": "fepf_pymunk.simulation.tracking",
     # the methods
     "make_controller": "fepf_pymunk.controllers",
     "CONTROLLERS": "fepf_pymunk.controllers",
@@ -72,6 +74,7 @@ if TYPE_CHECKING:   # what a type checker and an IDE see: the same names, import
     from fepf_pymunk.simulation.flight import Flight, fly
     from fepf_pymunk.simulation.shield import ShieldParams, Shielded
     from fepf_pymunk.simulation.step import Controller, ForceController, Observation, VelocityController
+    from fepf_pymunk.simulation.tracking import Tracked, TrackerParams
     from fepf_pymunk.util.errors import InputError
     from fepf_pymunk.world.air import LEVELS, Disturbance
     from fepf_pymunk.world.generator import generate

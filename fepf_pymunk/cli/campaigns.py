@@ -193,7 +193,7 @@ def add_parsers(sub) -> None:
                       help="exactly the paper's protocol: epf,fepf1,fepf2 x 4..14 UAVs x 100 cases, seed 0")
     cmp_.add_argument("--disturbance", metavar="LEVELS",
                       help="the robustness sweep: fly every case at each named level (calm, light, moderate, "
-                           "severe; docs/robustness.md) into DIR/robustness.csv and robustness.md")
+                           "severe, extreme; docs/robustness.md) into DIR/robustness.csv and robustness.md")
     cmp_.add_argument("--worlds", metavar="DIR", help="fly every world file of a folder instead of random cases "
                                                      "(report per layout against each world's lower bounds)")
     cmp_.add_argument("--routes", metavar="auto,none", help="with --worlds: fly routed, not routed, or both (default)")

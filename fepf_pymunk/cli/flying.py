@@ -29,7 +29,6 @@ def _run_plan(args) -> _RunPlan:
     """Every output target, the world, the seed, the controllers, the pictures' options and
     the flight's budget, checked in that order (bad input never costs a flight)."""
     from fepf_pymunk import load_world
-    from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.util import atomic
     from fepf_pymunk.world.limits import Budget, check_budget
     from fepf_pymunk.evaluation.trajectories import check_targets
@@ -46,8 +45,9 @@ def _run_plan(args) -> _RunPlan:
     flag = "--compare" if args.compare is not None else "--controller"
     names = controller_names(args.compare if args.compare is not None else args.controller, args.world, flag,
                              "on" if args.shield else None)
-    tunable = ("fepf", "fepf" + SUFFIX)   # the FEPF a parameter file sets, with or without the filter
-    if args.params is not None and not set(tunable) & set(names):
+    from fepf_pymunk.controllers import base_name
+    tunable = tuple(c for c in names if base_name(c) == "fepf")   # the FEPF a parameter file sets (+track, +shield)
+    if args.params is not None and not tunable:
         raise InputError(args.params, "--params", f"a parameter file sets the tunable FEPF: it applies to "
                                                   f"--controller fepf only, not {', '.join(names)}")
     follow = _follow(args, world)

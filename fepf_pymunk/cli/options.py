@@ -26,20 +26,22 @@ def comma_list(spec: str) -> list[str]:
 
 def controller_names(spec: str, source: str, flag: str, shield: str | None = None) -> list[str]:
     """Comma-separated controller names, every one checked before anything flies (a name
-    may end in ``+shield``: with the safety filter). ``shield``: "on" flies every one with
-    the filter, "both" each without and then with it (side by side in a report)."""
-    from fepf_pymunk.controllers import CONTROLLERS, known
+    may end in ``+track``: on tracked states, and ``+shield``: with the safety filter; both
+    are written NAME+track+shield). ``shield``: "on" flies every one with the filter,
+    "both" each without and then with it (side by side in a report)."""
+    from fepf_pymunk.controllers import CONTROLLERS, base_name, known
     from fepf_pymunk.controllers.plugins import load_factory
     from fepf_pymunk.simulation.shield import SUFFIX
+    from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
     names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
     # ours, or a plugin that imports (a broken one is its own one line, before anything flies)
-    unknown = [c for c in names if c.removesuffix(SUFFIX) not in CONTROLLERS
-               and load_factory(c.removesuffix(SUFFIX)) is None]
+    unknown = [c for c in names if base_name(c) not in CONTROLLERS and load_factory(base_name(c)) is None]
     if unknown:
-        raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; "
-                                       f"any of them{SUFFIX} with the safety filter)")
+        raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; any of them{TRACK} "
+                                       f"on tracked states, {SUFFIX} with the safety filter)")
+    names = [base_name(c) + (TRACK if TRACK in c else "") + (SUFFIX if SUFFIX in c else "") for c in names]
     if shield == "on":
         names = [c if c.endswith(SUFFIX) else c + SUFFIX for c in names]
     elif shield == "both":

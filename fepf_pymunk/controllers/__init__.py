@@ -68,19 +68,31 @@ CONTROLLERS: dict[str, Factory] = {
 def make_controller(name: str, world: WorldSpec, params: str | None = None) -> Controller:
     """Build a controller by name: one of ours (``CONTROLLERS``), a plugin registered in the
     entry-point group ``fepf_pymunk.controllers``, or ``package.module:factory``
-    (``controllers.plugins``; docs/extending.md); any of them ``NAME+shield`` with the
-    safety filter. Controllers are deterministic functions of the observation: randomness
-    (a seed's Generator) belongs to the world and the loop."""
+    (``controllers.plugins``; docs/extending.md); any of them ``NAME+track`` flown on tracked
+    states and ``NAME+shield`` with the safety filter (both: ``NAME+track+shield``).
+    Controllers are deterministic functions of the observation: randomness (a seed's
+    Generator) belongs to the world and the loop."""
     from fepf_pymunk.controllers.plugins import build_plugin, load_factory
     from fepf_pymunk.simulation.shield import SUFFIX, Shielded
+    from fepf_pymunk.simulation.tracking import SUFFIX as TRACK, Tracked
     if name.endswith(SUFFIX):   # the controller with the safety filter between it and the actuators
         return Shielded(make_controller(name[:-len(SUFFIX)], world, params))
+    if name.endswith(TRACK):   # the controller (and its filter) on the tracker's estimates
+        return Tracked(make_controller(name[:-len(TRACK)], world, params))
     if name in CONTROLLERS:
         return CONTROLLERS[name](world, params=params)
     factory = load_factory(name)
     if factory is None:
-        raise ValueError(f"unknown controller '{name}' ({known()}; any of them{SUFFIX} with the safety filter)")
+        raise ValueError(f"unknown controller '{name}' ({known()}; any of them{TRACK} on tracked states, "
+                         f"{SUFFIX} with the safety filter)")
     return build_plugin(name, factory, world, params)
+
+
+def base_name(name: str) -> str:
+    """The controller a name builds on, without ``+track`` and ``+shield``."""
+    from fepf_pymunk.simulation.shield import SUFFIX
+    from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
+    return name.removesuffix(SUFFIX).removesuffix(TRACK).removesuffix(SUFFIX)
 
 
 def known() -> str:

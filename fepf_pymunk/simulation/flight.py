@@ -331,6 +331,7 @@ class _Loop:
         self.gave_up = False
         self.step_count = 0
         self.wind_model, self.sensors = _weather(world, weather, seed, limit)
+        self.tracker = _tracker(controller, self.sensors, weather, world.dt)
         self.drag = weather.wind.drag
         if self.wind_model is not None:  # the autopilot cancels the still-air part of the drag (disturbance.py)
             self.fleet = self.fleet._replace(drag=self.drag)
@@ -389,10 +390,13 @@ class _Loop:
             # a velocity-level engine takes the air as a velocity beta w = (k T / m) w: its push over a period is
             # T / dt times the acceleration k w / m
             scale = RESPONSE_TIME_S / dt if self.velocity_level else 1.0
+            # the seen positions' error: the raw noise and the delay's travel, or the tracker's own (delay included)
+            sensing = (weather.sensing.position_noise, weather.sensing.delay_steps * dt * vmax) \
+                if self.tracker is None else (self.tracker.position_sigma, 0.0)
             self.shield = Shield(world, shield_params, scale * disturbance_bound(weather, UAV_MASS_KG),
                                  velocity_level=self.velocity_level,
                                  air_change=scale * air_change_bound(weather, UAV_MASS_KG, dt, vmax),
-                                 sensing=(weather.sensing.position_noise, weather.sensing.delay_steps * dt * vmax))
+                                 sensing=sensing)
             if self.velocity_level:
                 self.air.shield = self.shield   # type: ignore[attr-defined]  # OrcaSpace filters its velocities
         self.shield_log = np.zeros((self.rows, self.n), dtype=bool) if self.shield is not None else None
@@ -432,6 +436,8 @@ class _Loop:
         kept = step if k == 1 else (step // k if step % k == 0 else -1)  # the recorded row of this state
         if self.sensors is not None:  # what the UAVs see (the route follows it too); the metrics use the true state
             obs = self.sensors.observe(obs)
+            if self.tracker is not None:   # ... or their tracked estimates of it (``NAME+track``)
+                obs = self.tracker.observe(obs)
             if self.seen_log is not None and kept >= 0:
                 self.seen_log[kept] = obs.positions
         if self.follower is not None:  # the route's next point as the goal, the route to go as the distance
@@ -577,6 +583,16 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
     flags = np.zeros((3, n), dtype=np.int64)
     flags[1] = 1  # every UAV starts inside the region
     return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
+
+
+def _tracker(controller, sensors, weather: Disturbance, dt: float):
+    """The tracker between the sensors and a ``NAME+track`` controller (tracking.py); None
+    when the controller flies on the readings or the readings are exact."""
+    params = getattr(controller, "tracker", None)
+    if params is None or sensors is None:
+        return None
+    from fepf_pymunk.simulation.tracking import Tracker
+    return Tracker(weather.sensing, dt, params)
 
 
 def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):

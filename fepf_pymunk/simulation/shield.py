@@ -68,7 +68,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.simulation.step import MAX_ACCEL
+from fepf_pymunk.simulation.step import MAX_ACCEL, Wrapping
 from fepf_pymunk.world.geometry import disc_surface_at, hull_surface_at
 from fepf_pymunk.world.obstacles import ObstacleSet
 from fepf_pymunk.simulation.physics import MAX_SUBSTEP_TRAVEL_M
@@ -711,23 +711,16 @@ class Shield:
         return np.where(self.changed[:, None], filtered, after)   # unchanged: ORCA's own, bit for bit
 
 
-class Shielded:
-    """A controller flown with the filter (``fepf1+shield``): it answers as the controller
-    it wraps, and the loop (``simulation.fly``) puts the filter between it and the
-    actuators, since only the loop knows the air the bound is for."""
+class Shielded(Wrapping):
+    """A controller flown with the filter (``fepf1+shield``): the loop (``simulation.fly``)
+    puts the filter between it and the actuators, since only the loop knows the air the
+    bound is for."""
+
+    suffix = SUFFIX
 
     def __init__(self, inner, params: ShieldParams | None = None):
-        self.inner = inner
+        super().__init__(inner)
         self.shield = params if params is not None else ShieldParams()
-        self.name = f"{getattr(inner, 'name', type(inner).__name__)}{SUFFIX}"
-
-    def __call__(self, obs):
-        return self.inner(obs)
-
-    def __getattr__(self, name):   # threshold, ellipses, decisions, ...: the inner controller's
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
 
 def disturbance_bound(disturbance: "Disturbance", mass: float) -> float:

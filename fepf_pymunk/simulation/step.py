@@ -161,3 +161,24 @@ class Explaining(Protocol):
 
 
 Controller = ForceController | VelocityController   # what a name on the command line builds
+
+
+class Wrapping:
+    """A controller flown with something only the loop can add around it (the safety
+    filter, ``NAME+shield``; the tracker, ``NAME+track``): it answers as the controller it
+    wraps, its attributes (threshold, ellipses, decisions, ...) are the inner one's, and its
+    name carries the wrapper's ``suffix``."""
+
+    suffix = ""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.name = f"{getattr(inner, 'name', type(inner).__name__)}{self.suffix}"
+
+    def __call__(self, obs):
+        return self.inner(obs)
+
+    def __getattr__(self, name):
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
