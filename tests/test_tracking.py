@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fepf_pymunk.simulation.step import Observation
-from fepf_pymunk.simulation.tracking import Tracked, Tracker, TrackerParams, carried, steady_state
+from fepf_pymunk.simulation.tracking import Tracked, Tracker, TrackerParams, carried, gains, manoeuvre_lag, steady_state
 from fepf_pymunk.world.air import LEVELS, Sensing
 
 DT = 0.05
@@ -81,6 +81,39 @@ def test_the_error_on_a_steady_track_is_the_one_predicted(level):
 def test_the_delay_adds_to_the_predicted_error():
     _, p = steady_state(DT, 2.0, 1.0, 3.0)
     assert carried(p, DT, 4, 3.0)[0, 0] > p[0, 0] and np.array_equal(carried(p, DT, 0, 3.0), p)
+    tracker = Tracker(LEVELS["extreme"].sensing, DT, TrackerParams())   # 4 steps late
+    assert tracker.position_sigma == pytest.approx(np.sqrt(carried(p, DT, 4, 3.0)[0, 0]))
+    assert tracker.position_sigma > 1.05 * np.sqrt(p[0, 0])
+
+
+def test_the_first_steps_are_tracked_as_well_as_they_can_be():
+    """The gains start from the first reading (its error the readings' own) and settle:
+    the error of the first steps falls from the raw noise, never above it."""
+    ks, _ = gains(DT, 2.0, 1.0, 3.0)
+    assert len(ks) > 10 and ks[0][0, 0] > ks[-1][0, 0] + 0.1   # the first corrections trust the readings more
+    sensing = Sensing(position_noise=2.0, velocity_noise=1.0)
+    rng = np.random.default_rng(3)
+    n, steps = 2000, 40
+    vel = np.broadcast_to(rng.uniform(-7, 7, (1, n, 2)), (steps, n, 2))
+    pos = rng.uniform(0, 300, (1, n, 2)) + np.arange(steps)[:, None, None] * DT * vel
+    error = np.sqrt(((_track(Tracker(sensing, DT, TrackerParams()), pos, vel, sensing, rng) - pos) ** 2)
+                    .mean(axis=(1, 2)))
+    assert error[0] == pytest.approx(2.0, rel=0.05) and np.all(error[1:] <= 2.0) and error[-1] < 0.6
+
+
+def test_a_hard_manoeuvre_lags_the_estimate_and_the_margin_counts_it():
+    """A reversal at full thrust, seen 4 steps late: the settled tracker's lag is metres
+    (more than the raw delay's travel), 'sigma' leaves it out, and exact readings
+    without delay follow it closely."""
+    lag = manoeuvre_lag(DT, 2.0, 1.0, 3.0, 4, 20.0, 7.328)
+    assert lag > 4 * DT * 7.328
+    assert manoeuvre_lag(DT, 0.0, 0.0, 3.0, 0, 20.0, 7.328) < 0.05
+    extreme = LEVELS["extreme"].sensing
+    assert Tracker(extreme, DT, TrackerParams(), 20.0, 7.328).margin == pytest.approx(
+        (Tracker(extreme, DT, TrackerParams()).position_sigma, lag))
+    assert Tracker(extreme, DT, TrackerParams(margin="sigma"), 20.0, 7.328).margin[1] == 0.0
+    with pytest.raises(ValueError, match="margin"):
+        TrackerParams(margin="worst")
 
 
 def test_an_impossible_acceleration_sigma_is_refused():
@@ -107,12 +140,44 @@ def test_a_tracked_flight_sees_its_uavs_closer_to_where_they_are():
     assert calm[1].controller == "epf+track"
 
 
+def test_the_filter_keeps_the_trackers_margin_and_a_range_alone_is_tracked():
+    """With the tracker, the safety filter keeps its sigma and lag as the seen error (not
+    the raw noise and the delay's travel); sensors with a range but no noise fly (the
+    tracker takes exact readings as they are)."""
+    from fepf_pymunk import fly, generate, make_controller
+    from fepf_pymunk.simulation.flight import _Loop
+    from fepf_pymunk.simulation.step import MAX_ACCEL
+    from fepf_pymunk.world.air import Disturbance
+    world = generate(4, 1)
+    extreme = LEVELS["extreme"]
+    loop = _Loop(world, make_controller("epf+track+shield", world), 1, 10.0, 2.0, None, 1, "centre", None, extreme)
+    want = Tracker(extreme.sensing, world.dt, TrackerParams(), MAX_ACCEL, max(u.speed for u in world.uavs))
+    assert loop.shield is not None and loop.shield.params.seen_error == pytest.approx(sum(want.margin))
+    ranged = Disturbance(sensing=Sensing(range=60.0))
+    flights = [fly(world, make_controller(name, world), disturbance=ranged) for name in ("epf", "epf+track")]
+    assert np.abs(flights[1].positions - flights[0].positions).max() < 0.05
+
+
+def test_the_environment_tracks_for_its_baseline():
+    """A world seen with the extreme level's noise, its UAVs flown by epf+track: the
+    environment's loop tracks (and a calm world has nothing to track)."""
+    import dataclasses
+    from fepf_pymunk import generate
+    from fepf_pymunk.env import parallel_env
+    noisy = dataclasses.replace(generate(4, 1), disturbance=LEVELS["extreme"])
+    for world, tracked in ((noisy, True), (generate(4, 1), False)):
+        env = parallel_env(world=world, controller="epf+track", learners=["uav0"])
+        env.reset(seed=1)
+        assert env.loop is not None and (env.loop.tracker is not None) == tracked
+
+
 def test_track_and_shield_compose_in_either_order():
     from fepf_pymunk import generate, make_controller
     world = generate(4, 1)
     for name in ("fepf1+track+shield", "fepf1+shield+track"):
         c = make_controller(name, world)
         assert c.tracker == TrackerParams() and c.shield is not None and c.threshold > 0
+        assert c.name == "fepf1+track+shield"   # one spelling: the reports find the filter's columns
     assert isinstance(make_controller("epf+track", world), Tracked)
 
 

@@ -29,7 +29,7 @@ def controller_names(spec: str, source: str, flag: str, shield: str | None = Non
     may end in ``+track``: on tracked states, and ``+shield``: with the safety filter; both
     are written NAME+track+shield). ``shield``: "on" flies every one with the filter,
     "both" each without and then with it (side by side in a report)."""
-    from fepf_pymunk.controllers import CONTROLLERS, base_name, known
+    from fepf_pymunk.controllers import CONTROLLERS, base_name, canonical_name, known
     from fepf_pymunk.controllers.plugins import load_factory
     from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
@@ -41,7 +41,7 @@ def controller_names(spec: str, source: str, flag: str, shield: str | None = Non
     if unknown:
         raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; any of them{TRACK} "
                                        f"on tracked states, {SUFFIX} with the safety filter)")
-    names = [base_name(c) + (TRACK if TRACK in c else "") + (SUFFIX if SUFFIX in c else "") for c in names]
+    names = [canonical_name(c) for c in names]
     if shield == "on":
         names = [c if c.endswith(SUFFIX) else c + SUFFIX for c in names]
     elif shield == "both":

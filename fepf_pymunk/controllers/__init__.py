@@ -75,6 +75,7 @@ def make_controller(name: str, world: WorldSpec, params: str | None = None) -> C
     from fepf_pymunk.controllers.plugins import build_plugin, load_factory
     from fepf_pymunk.simulation.shield import SUFFIX, Shielded
     from fepf_pymunk.simulation.tracking import SUFFIX as TRACK, Tracked
+    name = canonical_name(name)
     if name.endswith(SUFFIX):   # the controller with the safety filter between it and the actuators
         return Shielded(make_controller(name[:-len(SUFFIX)], world, params))
     if name.endswith(TRACK):   # the controller (and its filter) on the tracker's estimates
@@ -88,11 +89,32 @@ def make_controller(name: str, world: WorldSpec, params: str | None = None) -> C
     return build_plugin(name, factory, world, params)
 
 
-def base_name(name: str) -> str:
-    """The controller a name builds on, without ``+track`` and ``+shield``."""
+def _split(name: str) -> tuple[str, bool, bool]:
+    """(the controller a name builds on, whether it ends in +track, in +shield), the
+    suffixes in either order."""
     from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
-    return name.removesuffix(SUFFIX).removesuffix(TRACK).removesuffix(SUFFIX)
+    track = shield = False
+    while True:
+        if name.endswith(SUFFIX) and not shield:
+            name, shield = name[:-len(SUFFIX)], True
+        elif name.endswith(TRACK) and not track:
+            name, track = name[:-len(TRACK)], True
+        else:
+            return name, track, shield
+
+
+def base_name(name: str) -> str:
+    """The controller a name builds on, without ``+track`` and ``+shield``."""
+    return _split(name)[0]
+
+
+def canonical_name(name: str) -> str:
+    """One spelling of each name: NAME, NAME+track, NAME+shield, NAME+track+shield."""
+    from fepf_pymunk.simulation.shield import SUFFIX
+    from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
+    base, track, shield = _split(name)
+    return base + (TRACK if track else "") + (SUFFIX if shield else "")
 
 
 def known() -> str:

@@ -58,6 +58,7 @@ class _Pilot:
         self.name = getattr(baseline, "name", "learners") if not learners.any() else "learners"
         self.threshold = getattr(baseline, "threshold", None)
         self.shield = getattr(baseline, "shield", None)
+        self.tracker = getattr(baseline, "tracker", None)   # NAME+track: the loop tracks for the baseline
 
     def __call__(self, obs: Observation) -> np.ndarray:
         if self.baseline is not None and not self.learners.any():

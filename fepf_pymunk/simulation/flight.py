@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from fepf_pymunk.simulation.step import RESPONSE_TIME_S, Controller, Observation
+from fepf_pymunk.simulation.step import MAX_ACCEL, RESPONSE_TIME_S, Controller, Observation
 from fepf_pymunk.world.air import Disturbance, Gust
 from fepf_pymunk.simulation.air import Air, Sensors, streams
 from fepf_pymunk.world.limits import Budget, check_budget
@@ -331,7 +331,7 @@ class _Loop:
         self.gave_up = False
         self.step_count = 0
         self.wind_model, self.sensors = _weather(world, weather, seed, limit)
-        self.tracker = _tracker(controller, self.sensors, weather, world.dt)
+        self.tracker = _tracker(controller, self.sensors, weather, world)
         self.drag = weather.wind.drag
         if self.wind_model is not None:  # the autopilot cancels the still-air part of the drag (disturbance.py)
             self.fleet = self.fleet._replace(drag=self.drag)
@@ -392,7 +392,7 @@ class _Loop:
             scale = RESPONSE_TIME_S / dt if self.velocity_level else 1.0
             # the seen positions' error: the raw noise and the delay's travel, or the tracker's own (delay included)
             sensing = (weather.sensing.position_noise, weather.sensing.delay_steps * dt * vmax) \
-                if self.tracker is None else (self.tracker.position_sigma, 0.0)
+                if self.tracker is None else self.tracker.margin
             self.shield = Shield(world, shield_params, scale * disturbance_bound(weather, UAV_MASS_KG),
                                  velocity_level=self.velocity_level,
                                  air_change=scale * air_change_bound(weather, UAV_MASS_KG, dt, vmax),
@@ -585,14 +585,15 @@ def _book(world: WorldSpec, fleet: Fleet, start: np.ndarray, give_up_after: floa
     return book, book[2 * n:3 * n], book[6 * n:7 * n], book[7 * n:8 * n], flags
 
 
-def _tracker(controller, sensors, weather: Disturbance, dt: float):
+def _tracker(controller, sensors, weather: Disturbance, world: WorldSpec):
     """The tracker between the sensors and a ``NAME+track`` controller (tracking.py); None
     when the controller flies on the readings or the readings are exact."""
+    from fepf_pymunk.simulation.tracking import Tracker, TrackerParams
     params = getattr(controller, "tracker", None)
-    if params is None or sensors is None:
+    if not isinstance(params, TrackerParams) or sensors is None:
         return None
-    from fepf_pymunk.simulation.tracking import Tracker
-    return Tracker(weather.sensing, dt, params)
+    vmax = max((u.speed for u in world.uavs), default=0.0)
+    return Tracker(weather.sensing, world.dt, params, MAX_ACCEL, vmax)
 
 
 def _weather(world: WorldSpec, weather: Disturbance, seed: int | None, limit: float):
