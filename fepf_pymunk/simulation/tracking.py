@@ -161,11 +161,9 @@ class Tracker:
         self.params, self.dt = params, dt
         noise = (dt, float(sensing.position_noise), float(sensing.velocity_noise), float(params.accel_sigma))
         self._gains, corrected = gains(*noise)
-        self.gain = self._gains[-1]
         self.lead = sensing.delay_steps * dt
         ahead = carried(corrected, dt, sensing.delay_steps, params.accel_sigma)
         self.position_sigma = float(math.sqrt(max(ahead[0, 0], 0.0)))   # [m] per coordinate, the delay included
-        self.velocity_sigma = float(math.sqrt(max(ahead[1, 1], 0.0)))   # [m/s]
         self.lag = manoeuvre_lag(*noise, int(sensing.delay_steps), float(max_accel), float(vmax)) \
             if params.margin == "lag" and max_accel > 0.0 and vmax > 0.0 else 0.0   # [m]
         self._pos: np.ndarray | None = None
