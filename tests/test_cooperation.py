@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from fepf_pymunk.controllers.cooperation import (
     CO_PERSONAL,
@@ -150,3 +152,36 @@ def test_the_natural_convention_widens_the_side_each_pair_is_on_and_is_the_defau
     assert push((10.0, -0.4), (7.0, 0.0), (-7.0, 0.0), c=C)[1] < 0      # keep right: across anyway
     assert push((10.0, 0.0), (7.0, 0.0), (-7.0, 0.0), c=nat)[1] < 0     # dead centre: right
     assert Cooperation().passing == "natural" and Cooperation().following is False
+
+
+VELOCITY = st.tuples(st.floats(-9.0, 9.0), st.floats(-9.0, 9.0))
+
+
+@given(angle=st.floats(0.0, 2 * math.pi), beyond=st.floats(0.0, 20.0), vi=VELOCITY, vj=VELOCITY,
+       r=st.floats(0.1, 2.0), personal=st.floats(0.1, 5.0))
+def test_a_pair_beyond_its_pair_reach_pushes_exactly_nothing(angle, beyond, vi, vj, r, personal):
+    """What lets the compiled step's neighbour search keep only the pairs within
+    ``pair_reach`` of their present speeds: beyond it the push is exactly zero, however the
+    two move."""
+    rules = Cooperation(personal=personal)
+    speed_sum = math.hypot(*vi) + math.hypot(*vj)
+    gap = rules.pair_reach(speed_sum) + beyond
+    centre = gap + 2 * r
+    p = (centre * math.cos(angle), centre * math.sin(angle))
+    assert tuple(push(p, vi, vj, r=r, c=rules.packed)) == (0.0, 0.0)
+
+
+def test_the_pair_reach_is_tight_head_on():
+    """Head on at full speed, a pair just inside the reach (1 mm) does push."""
+    rules = Cooperation()
+    v = 7.0
+    gap = 2 * v * rules.horizon + rules.safe_miss - 1e-3   # they close 28 m in the horizon, then miss by 2 m less 1 mm
+    assert rules.pair_reach(2 * v) > gap
+    a = push((gap + 1.0, 0.0), (v, 0.0), (-v, 0.0), c=rules.packed)
+    assert np.hypot(*a) > 0.0
+
+
+def test_a_closing_pair_whose_relative_speed_underflows_is_no_division_by_zero():
+    """Found by the property above: closing (p . w > 0) at a relative speed whose square is
+    0 in floating point raised ZeroDivisionError inside the compiled step; it pushes nothing."""
+    assert tuple(push((0.0, -5.0), (0.0, -2.6e-185), (0.0, 0.0))) == (0.0, 0.0)

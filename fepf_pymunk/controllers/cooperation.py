@@ -39,12 +39,13 @@ used by the numpy paths and by the FEPF's compiled step alike.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 
 from fepf_pymunk.fuzzy.genome import COOPERATIONS
+from fepf_pymunk.world.thresholds import Uncertainty
 
 MODES = COOPERATIONS   # "crowd": the rules below; "none": the paper (defined in fuzzy.genome: a design names it)
 PASSINGS = ("right", "left", "natural")
@@ -57,6 +58,8 @@ STRENGTH = 2.0             # [field units] the push of a certain, imminent colli
 SAFE_MISS_M = 2.0          # [m] a predicted surface miss this wide needs no push (tuning.crowd_rules)
 PERSONAL_M = 0.5           # [m] a gap below this pushes straight away, whatever the motion ...
 PERSONAL_STRENGTH = 10.0   # ... this hard at contact [field units]
+CHOSEN_AT_TAU_M = Uncertainty().tau1   # [m] the threshold the safe miss was chosen for (``for_threshold``)
+PAIR_SLACK = 1e-9          # relative and absolute widening of ``Cooperation.pair_reach`` (rounding)
 FOLLOW_COS = 0.5           # velocities within 60 degrees: a conflict with the UAV ahead is a queue (brake)
 # the packed parameters of ``cooperative_push_at`` (``Cooperation.packed``), by name
 (CO_HORIZON, CO_URGENCY, CO_STRENGTH, CO_SAFE_MISS, CO_PERSONAL, CO_PERSONAL_STRENGTH, CO_FOLLOW_COS,
@@ -113,6 +116,25 @@ class Cooperation:
         pair closes within the horizon plus the safe miss, or the personal space."""
         return max(2.0 * speed * self.horizon + self.safe_miss, self.personal)
 
+    def for_threshold(self, tau: float) -> "Cooperation":
+        """These rules for a controller that keeps the safety threshold ``tau`` [m]: the safe
+        miss widened by tau - CHOSEN_AT_TAU_M, so that a pair the rules leave alone passes
+        as far outside the controller's own tau as it does outside tau1, where the miss was
+        chosen (FEPF1 and EPF: unchanged; FEPF2's tau2 = 4 m: a 4 m miss, not 2 m, which
+        entered tau2 3,030 times in the paper's 600 cases against 19 without the rules)."""
+        return replace(self, safe_miss=self.safe_miss + max(tau - CHOSEN_AT_TAU_M, 0.0))
+
+    def pair_reach(self, speed_sum):
+        """[m] the gap at or beyond which a pair flying ``speed_sum`` = |v_i| + |v_j| (now)
+        pushes exactly nothing: its closest approach within the horizon is at least the gap
+        less speed_sum * horizon away, so a gap of speed_sum * horizon + safe miss (and at
+        least the personal space) needs no push. Widened by PAIR_SLACK (relative and
+        absolute) so that rounding cannot leave a pushing pair out: what the compiled
+        step's neighbour search keeps (kernel._uav_neighbours), a superset of the pairs
+        ``cooperative_push_at`` pushes."""
+        return speed_sum * (self.horizon * (1.0 + PAIR_SLACK)) + (max(self.safe_miss, self.personal)
+                                                                   * (1.0 + PAIR_SLACK) + PAIR_SLACK)
+
 
 NONE = Cooperation(mode="none")
 
@@ -125,8 +147,8 @@ def cooperative_push_at(px, py, vix, viy, vjx, vjy, rr, gap, c):
     fx = fy = 0.0
     wx, wy = vix - vjx, viy - vjy          # i's motion relative to j
     pw = px * wx + py * wy                 # > 0: closing
-    if pw > 0.0:
-        ww = wx * wx + wy * wy
+    ww = wx * wx + wy * wy                 # 0 even when closing, if the relative speed's square underflows
+    if pw > 0.0 and ww > 0.0:
         t = min(pw / ww, c[CO_HORIZON])
         qx, qy = px - wx * t, py - wy * t  # j relative to i at the closest approach
         qn = math.hypot(qx, qy)
@@ -184,5 +206,6 @@ def pushes(obs, i: np.ndarray, j: np.ndarray, gap: np.ndarray, cooperation: Coop
     return out
 
 
-__all__ = ["CO_SIZE", "Cooperation", "FOLLOW_COS", "HORIZON_S", "MODES", "NONE", "PASSINGS", "PERSONAL_M",
-           "PERSONAL_STRENGTH", "SAFE_MISS_M", "STRENGTH", "URGENCY_S", "cooperative_push_at", "pushes"]
+__all__ = ["CHOSEN_AT_TAU_M", "CO_SIZE", "Cooperation", "FOLLOW_COS", "HORIZON_S", "MODES", "NONE", "PAIR_SLACK",
+           "PASSINGS", "PERSONAL_M", "PERSONAL_STRENGTH", "SAFE_MISS_M", "STRENGTH", "URGENCY_S",
+           "cooperative_push_at", "pushes"]
