@@ -70,8 +70,8 @@ class Fepf:
         fis1, reach = attractive_fis(params.genome), influence_range(params.genome)
         fis2 = repulsive_fis(params.genome, params.design.repulsive_max)
         passable = world.blocking == "passable"
-        if cooperation is None:
-            cooperation = Cooperation() if params.design.cooperation == "crowd" else NONE
+        if cooperation is None:   # the crowd rules at this FEPF's own threshold (Cooperation.for_threshold)
+            cooperation = Cooperation().for_threshold(tau) if params.design.cooperation == "crowd" else NONE
         kernel = KernelData.build(world.steering_set, fis1, fis2, reach, tau, pairs, world.max_radius,
                                   capacity=len(world.uavs), goal_fade=params.design.goal_fade, passable=passable,
                                   cooperation=cooperation)
