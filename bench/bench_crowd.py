@@ -1,6 +1,6 @@
 """The 1,000-UAV antipodal circle (issue 31): FEPF1 with the filter against ORCA, whole flights.
 
-    python bench/bench_crowd.py [--uavs 1000] [--seed 1004] [--controllers fepf1-crowd+shield,fepf1+shield,orca]
+    python bench/bench_crowd.py [--uavs 1000] [--seed 1004] [--controllers fepf1+shield,fepf1-nocrowd+shield,orca]
 
 One world (``generate --layout antipodal --uavs N --seed S``; the crowd suite's 1,000-UAV
 circle, worlds/crowd/antipodal-05.toml, is seed 1004: the default), each controller flown once in a
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--uavs", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=1004)
-    ap.add_argument("--controllers", default="fepf1-crowd+shield,fepf1+shield,orca")
+    ap.add_argument("--controllers", default="fepf1+shield,fepf1-nocrowd+shield,orca")
     args = ap.parse_args(argv)
     names = args.controllers.split(",")
     rows = {}

@@ -1,7 +1,8 @@
 """Issue 31's targets, read off a crowd evaluation (``compare --worlds worlds/crowd``'s folder).
 
     python -m fepf_pymunk compare --worlds worlds/crowd --routes auto \\
-        --controllers orca,epf-paper,epf,epf+shield,fepf1,fepf1+shield,fepf1-crowd,fepf1-crowd+shield --out DIR
+        --controllers orca,epf-paper,epf,epf+shield,fepf1-nocrowd,fepf1-nocrowd+shield,fepf1-crowd,fepf1-crowd+shield \\
+        --out DIR
     python bench/crowd_targets.py DIR [--fepf fepf1-crowd] [--epf epf]
 
 Prints every target with its figure and whether it is met, from DIR/flights.csv and

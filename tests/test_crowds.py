@@ -106,6 +106,9 @@ def test_the_crowd_models_are_the_shipped_genomes_with_the_rules_on():
     from tuning.crowd_models import SOURCES, crowd_model
     for name, source in SOURCES.items():
         assert SHIPPED[f"{name}-crowd"].read_text() == crowd_model(source)
-        crowd, shipped = load_params(SHIPPED[f"{name}-crowd"]), load_params(SHIPPED[name])
+        crowd, shipped = load_params(SHIPPED[f"{name}-crowd"]), load_params(source)
         assert np.array_equal(crowd.genome, shipped.genome) and crowd.threshold == shipped.threshold
         assert crowd.design.cooperation == "crowd" and shipped.design.cooperation == "none"
+    # FEPF1 with the rules is the default (docs/crowds.md); FEPF2 stays the paper's reading, the rules beside
+    assert SHIPPED["fepf1"] == SHIPPED["fepf1-crowd"] and SHIPPED["fepf1-nocrowd"] == SOURCES["fepf1"]
+    assert SHIPPED["fepf2"] == SOURCES["fepf2"]

@@ -78,11 +78,11 @@ def test_report_reads_a_csv_from_before_the_time_columns(tmp_path):
 
 
 def test_the_ratios_are_against_the_papers_epf_when_it_flew_and_the_protocol_flies_it():
-    """epf flies the crowd rules now: the paper's protocol flies epf-paper (Algorithm 1 as the
-    paper reads it) and the path ratios are against it whenever it flew, else against epf."""
+    """epf and fepf1 fly the crowd rules now: the paper's protocol flies epf-paper (Algorithm 1
+    as the paper reads it) and fepf1-nocrowd and the path ratios are against it whenever it flew, else against epf."""
     from fepf_pymunk.evaluation.compare import PAPER
     from fepf_pymunk.evaluation.report import reference_of
-    assert PAPER.controllers == ("epf-paper", "fepf1", "fepf2")
+    assert PAPER.controllers == ("epf-paper", "fepf1-nocrowd", "fepf2")   # the paper's readings
     assert reference_of(["fepf1", "epf", "epf-paper"]) == "epf-paper"
     assert reference_of(["fepf1", "epf"]) == "epf"
     assert reference_of(["fepf1"]) == "epf"

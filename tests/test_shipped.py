@@ -3,6 +3,8 @@ training set, the validation set or either protocol (docs/safety.md): every flig
 a contact and with every UAV home. A model that fails here is not shipped; nothing is ever
 tuned to these worlds."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -32,10 +34,12 @@ def test_shipped_models_fly_the_regression_set_clean(controller):
 def test_shipped_models_are_the_safe_design():
     from fepf_pymunk.fuzzy.genome import DESIGNS, is_monotone
     from fepf_pymunk.fuzzy.params import SHIPPED, load_params
-    for name in ("fepf1", "fepf2"):
+    for name in ("fepf1-nocrowd", "fepf2"):
         params = load_params(SHIPPED[name])
         assert params.design == DESIGNS["safe"] and is_monotone(params.genome)
         assert params.provenance["design"] == "safe" and params.provenance["time_weight"] == 1.0
+    crowd = load_params(SHIPPED["fepf1"])   # the default: FEPF1's genome with the crowd rules (docs/crowds.md)
+    assert crowd.design == replace(DESIGNS["safe"], cooperation="crowd") and is_monotone(crowd.genome)
     for name in ("fepf1-paper", "fepf2-paper"):
         assert load_params(SHIPPED[name]).design == DESIGNS["paper"]
 

@@ -38,7 +38,7 @@ def fly_one(task: tuple) -> dict:
     from fepf_pymunk.simulation.shield import Shielded
     setting, path, shield = task
     world = load_world(path)
-    params = load_params(SHIPPED["fepf1"])
+    params = load_params(SHIPPED["fepf1-nocrowd"])
     controller = Fepf.build(world, replace(params, design=replace(params.design, cooperation="crowd")),
                             name="fepf1-crowd", cooperation=Cooperation(**dict(setting)))
     s = summarize(fly(world, Shielded(controller) if shield else controller, seed=0))

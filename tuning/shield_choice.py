@@ -27,7 +27,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = [(coop, brake, decay) for coop in (False, True) for brake in (0.7, 0.9) for decay in (0.25, 0.5, 1.0)]
-CONTROLLERS = ("direct", "epf", "fepf1")
+CONTROLLERS = ("direct", "epf-paper", "fepf1-nocrowd")   # as chosen (before the crowd rules)
 AIR_LEVELS = ("moderate", "severe", "extreme")
 AIR_SETTINGS = [("bound", 0.1, 1.0), ("bound", 0.35, 1.0), ("measured", 0.1, 0.0), ("measured", 0.1, 1.0),
                 ("measured", 0.1, 2.0), ("measured", 0.35, 1.0), ("measured", 0.7, 1.0)]

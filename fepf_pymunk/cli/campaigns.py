@@ -215,7 +215,8 @@ def add_parsers(sub) -> None:
     cmp_.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of cores)")
     cmp_.add_argument("--dask-scheduler", metavar="ADDRESS", help="fly on a dask.distributed cluster")
     cmp_.add_argument("--paper", action="store_true",
-                      help="exactly the paper's protocol: epf-paper,fepf1,fepf2 x 4..14 UAVs x 100 cases, seed 0")
+                      help="exactly the paper's protocol: epf-paper,fepf1-nocrowd,fepf2 x 4..14 UAVs x 100 cases, "
+                           "seed 0")
     cmp_.add_argument("--disturbance", metavar="LEVELS",
                       help="the robustness sweep: fly every case at each named level (calm, light, moderate, "
                            "severe, extreme; docs/robustness.md) into DIR/robustness.csv and robustness.md")

@@ -68,6 +68,7 @@ CONTROLLERS: dict[str, Factory] = {
     "epf-paper": _potential(rotated=True, paper=True),
     "fepf": _fepf(),
     "fepf1": _fepf("fepf1"),
+    "fepf1-nocrowd": _fepf("fepf1-nocrowd"),
     "fepf2": _fepf("fepf2"),
     "fepf-handset": _fepf("fepf-handset"),
     "fepf1-paper": _fepf("fepf1-paper"),

@@ -111,10 +111,13 @@ class Cooperation:
                                          float(self.following))
         return c
 
-    def reach(self, speed: float) -> float:
-        """[m] the gap beyond which no pair of UAVs of ``speed`` can push: the farthest a
-        pair closes within the horizon plus the safe miss, or the personal space."""
-        return max(2.0 * speed * self.horizon + self.safe_miss, self.personal)
+    def uav_reach(self, velocities: np.ndarray) -> float:
+        """[m] the gap beyond which no pair of these UAVs pushes now: ``pair_reach`` at twice
+        the fastest present speed (not the speed limits: a UAV the air carries faster still
+        pushes), what the numpy paths search within; the compiled step narrows it per pair."""
+        v = np.asarray(velocities, dtype=float)
+        fastest = float(np.sqrt((v ** 2).sum(axis=1)).max()) if len(v) else 0.0
+        return self.pair_reach(2.0 * fastest)
 
     def for_threshold(self, tau: float) -> "Cooperation":
         """These rules for a controller that keeps the safety threshold ``tau`` [m]: the safe

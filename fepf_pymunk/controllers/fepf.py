@@ -79,7 +79,7 @@ class Fepf:
 
     def interactions(self, obs: Observation) -> Interactions:
         coop = self.cooperation
-        uav_reach = max(self.reach, coop.reach(float(obs.speeds.max()))) if coop.on and len(obs.speeds) else None
+        uav_reach = max(self.reach, coop.uav_reach(obs.velocities)) if coop.on and len(obs.speeds) else None
         return find_interactions(obs, self.reach, threshold=self.threshold, blocking=self.blocking,
                                  passable=self.passable, uav_reach=uav_reach)
 

@@ -51,7 +51,7 @@ class PotentialField:
 
     def __call__(self, obs: Observation) -> np.ndarray:
         coop = self.cooperation
-        uav_reach = coop.reach(float(obs.speeds.max())) if coop.on and len(obs.speeds) else None
+        uav_reach = coop.uav_reach(obs.velocities) if coop.on and len(obs.speeds) else None
         inter = find_interactions(obs, self.d_o, threshold=self.threshold, blocking=self.blocking, uav_reach=uav_reach)
         repulsive = self.repulsive(inter.clearance)
         if obs.goal_distance is not None:   # routed: static obstacles push as the line to the route's point nears them

@@ -35,7 +35,7 @@ class Protocol:
     seed: int
 
 
-PAPER = Protocol(controllers=("epf-paper", "fepf1", "fepf2"), uavs=(4, 6, 8, 10, 12, 14), cases=100, seed=0)
+PAPER = Protocol(controllers=("epf-paper", "fepf1-nocrowd", "fepf2"), uavs=(4, 6, 8, 10, 12, 14), cases=100, seed=0)
 OBSTACLES_PER_CASE = 6
 COLUMNS = ("controller", "uavs", "case", "seed", *CSV_METRICS, "wall_seconds")
 CSV_NAME = "cases.csv"

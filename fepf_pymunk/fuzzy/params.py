@@ -41,14 +41,18 @@ from fepf_pymunk.world.thresholds import Uncertainty
 
 HANDSET_PARAMS = Path(__file__).resolve().parents[1] / "data" / "fepf-default.toml"   # the hand-set genome
 TUNED_DIR = Path(__file__).resolve().parents[2] / "tuning" / "results"   # the GA's shipped files
-SHIPPED = {"fepf1": TUNED_DIR / "fepf1.toml", "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS,
+# fepf1 is FEPF1's genome with the crowd rules (docs/crowds.md, "FEPF1 with the crowd rules is the default"),
+# 2026-12-25; fepf1-nocrowd the same genome as the paper reads another UAV (the default before)
+SHIPPED = {"fepf1": TUNED_DIR / "crowd" / "fepf1.toml", "fepf1-nocrowd": TUNED_DIR / "fepf1.toml",
+           "fepf2": TUNED_DIR / "fepf2.toml", "fepf-handset": HANDSET_PARAMS,
            # the models of the paper design (genome.DESIGNS["paper"]), trained on seven worlds, 2026-12-14
            "fepf1-paper": TUNED_DIR / "paper-design" / "fepf1.toml",
            "fepf2-paper": TUNED_DIR / "paper-design" / "fepf2.toml",
            # retrained with cluttered worlds (docs/clutter.md), 2026-12-16: the defaults stay fepf1 / fepf2
            "fepf1-clutter": TUNED_DIR / "clutter" / "fepf1.toml",
            "fepf2-clutter": TUNED_DIR / "clutter" / "fepf2.toml",
-           # the shipped genomes with the crowd rules between UAVs, not retrained (docs/crowds.md), 2026-12-25
+           # the shipped genomes with the crowd rules between UAVs, not retrained (docs/crowds.md), 2026-12-25:
+           # fepf1-crowd is fepf1 (its name in the crowd figures); fepf2-crowd stays beside fepf2 (docs/crowds.md)
            "fepf1-crowd": TUNED_DIR / "crowd" / "fepf1.toml",
            "fepf2-crowd": TUNED_DIR / "crowd" / "fepf2.toml"}
 DEFAULT_PARAMS = SHIPPED["fepf1"]   # plain `fepf` flies FEPF1
