@@ -86,7 +86,7 @@ def test_generate_writes_the_crowd_the_library_draws(tmp_path):
 
 
 def test_the_committed_crowd_sets_are_what_their_seeds_write():
-    """worlds/crowd, crowd-training and crowd-validation, byte for byte, from disjoint seeds."""
+    """worlds/crowd, crowd-training, crowd-validation and crowd-holdout, byte for byte, from disjoint seeds."""
     from tuning.crowd_sets import SETS, world_texts
     seen: set[str] = set()
     for name, spec in SETS.items():

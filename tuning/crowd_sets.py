@@ -3,6 +3,7 @@
     python -m tuning.crowd_sets suite        # worlds/crowd/: the evaluation suite (never trained or chosen on)
     python -m tuning.crowd_sets training     # worlds/crowd-training/: the GA's crowds and where the rules are chosen
     python -m tuning.crowd_sets validation   # worlds/crowd-validation/: flown by the GA, never selected by
+    python -m tuning.crowd_sets holdout      # worlds/crowd-holdout/: made after every choice, flown once
 
 Every set has each of the eight crowd kinds (world.crowds.CROWDS) at several sizes, the
 passage kinds at several widths, some in wind. The suite runs from 16 to 1,000 UAVs; the
@@ -54,6 +55,11 @@ SETS = {
         {kind: (20, 36) for kind in CROWDS},
         {"corridor": (14.0, 10.0), "doorway": (6.0, 5.0), "bottleneck": (4.0, 5.0)},
         {kind: (0,) for kind in CROWDS}),
+    "holdout": WorldSet(
+        "worlds/crowd-holdout", 4000,
+        {kind: (32, 80, 152) for kind in CROWDS},
+        {"corridor": (12.0, 14.0, 10.0), "doorway": (5.0, 6.0, 7.0), "bottleneck": (4.0, 5.0, 6.0)},
+        {kind: (1,) for kind in CROWDS}),
 }
 
 
