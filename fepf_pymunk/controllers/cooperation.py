@@ -63,8 +63,8 @@ PAIR_SLACK = 1e-9          # relative and absolute widening of ``Cooperation.pai
 FOLLOW_COS = 0.5           # velocities within 60 degrees: a conflict with the UAV ahead is a queue (brake)
 # the packed parameters of ``cooperative_push_at`` (``Cooperation.packed``), by name
 (CO_HORIZON, CO_URGENCY, CO_STRENGTH, CO_SAFE_MISS, CO_PERSONAL, CO_PERSONAL_STRENGTH, CO_FOLLOW_COS,
- CO_PASSING, CO_FOLLOWING) = range(9)
-CO_SIZE = 9
+ CO_PASSING, CO_FOLLOWING, CO_PAIR_PER_SPEED, CO_PAIR_BASE) = range(11)
+CO_SIZE = 11
 PASSING_CODES = {"right": 1.0, "left": -1.0, "natural": 0.0}
 
 
@@ -109,6 +109,10 @@ class Cooperation:
            CO_PASSING, CO_FOLLOWING]] = (self.horizon, self.urgency_s, self.strength, self.safe_miss, self.personal,
                                          self.personal_strength, self.follow_cos, PASSING_CODES[self.passing],
                                          float(self.following))
+        # pair_reach_at's line, widened by PAIR_SLACK (relative and absolute) so that rounding cannot leave a
+        # pushing pair out
+        c[CO_PAIR_PER_SPEED] = self.horizon * (1.0 + PAIR_SLACK)
+        c[CO_PAIR_BASE] = max(self.safe_miss, self.personal) * (1.0 + PAIR_SLACK) + PAIR_SLACK
         return c
 
     def uav_reach(self, velocities: np.ndarray) -> float:
@@ -127,19 +131,24 @@ class Cooperation:
         entered tau2 3,030 times in the paper's 600 cases against 19 without the rules)."""
         return replace(self, safe_miss=self.safe_miss + max(tau - CHOSEN_AT_TAU_M, 0.0))
 
-    def pair_reach(self, speed_sum):
-        """[m] the gap at or beyond which a pair flying ``speed_sum`` = |v_i| + |v_j| (now)
-        pushes exactly nothing: its closest approach within the horizon is at least the gap
-        less speed_sum * horizon away, so a gap of speed_sum * horizon + safe miss (and at
-        least the personal space) needs no push. Widened by PAIR_SLACK (relative and
-        absolute) so that rounding cannot leave a pushing pair out: what the compiled
-        step's neighbour search keeps (kernel._uav_neighbours), a superset of the pairs
-        ``cooperative_push_at`` pushes."""
-        return speed_sum * (self.horizon * (1.0 + PAIR_SLACK)) + (max(self.safe_miss, self.personal)
-                                                                   * (1.0 + PAIR_SLACK) + PAIR_SLACK)
+    def pair_reach(self, speed_sum: float) -> float:
+        """``pair_reach_at`` of these rules."""
+        return float(pair_reach_at(speed_sum, self.packed))
 
 
 NONE = Cooperation(mode="none")
+
+
+@njit(cache=True, _nrt=False)
+def pair_reach_at(speed_sum, c):
+    """[m] the gap at or beyond which a pair flying ``speed_sum`` = |v_i| + |v_j| (now)
+    pushes exactly nothing (``c``: ``Cooperation.packed``): its closest approach within the
+    horizon is at least the gap less speed_sum * horizon away, so a gap of speed_sum *
+    horizon + safe miss (and at least the personal space) needs no push; widened for
+    rounding. What the neighbour searches keep (the compiled step's pair by pair,
+    kernel._uav_neighbours; the numpy paths' at twice the fastest speed,
+    ``Cooperation.uav_reach``): a superset of the pairs ``cooperative_push_at`` pushes."""
+    return speed_sum * c[CO_PAIR_PER_SPEED] + c[CO_PAIR_BASE]
 
 
 @njit(cache=True, _nrt=False)
@@ -211,4 +220,4 @@ def pushes(obs, i: np.ndarray, j: np.ndarray, gap: np.ndarray, cooperation: Coop
 
 __all__ = ["CHOSEN_AT_TAU_M", "CO_SIZE", "Cooperation", "FOLLOW_COS", "HORIZON_S", "MODES", "NONE", "PAIR_SLACK",
            "PASSINGS", "PERSONAL_M", "PERSONAL_STRENGTH", "SAFE_MISS_M", "STRENGTH", "URGENCY_S",
-           "cooperative_push_at", "pushes"]
+           "cooperative_push_at", "pair_reach_at", "pushes"]

@@ -32,14 +32,11 @@ from numba import njit
 
 from fepf_pymunk.controllers.base import autopilot_at
 from fepf_pymunk.controllers.cooperation import (
-    CO_HORIZON,
-    CO_PERSONAL,
-    CO_SAFE_MISS,
     CO_SIZE,
     NONE,
-    PAIR_SLACK,
     Cooperation,
     cooperative_push_at,
+    pair_reach_at,
 )
 from fepf_pymunk.controllers.ellipse import nearest_at, segment_meets_at
 from fepf_pymunk.controllers.fields import (
@@ -371,13 +368,14 @@ def _uav_grid(pos, active, n_act, window, frame, cell_of, uitems, ustart):
 
 @njit(cache=True, _nrt=False)
 def _uav_neighbours(i, pos, radii, reach, window, sensing, frame, cell_of, uitems, ustart, near_j, near_d,
-                    speed, pair_s, pair_m):
+                    speed, cooperate, coop):
     """The other UAVs within ``reach`` (surface to surface) and seen (centre distance at most
     ``sensing``) of UAV i, from the 3 x 3 cells around it, sorted by index into near_j /
-    near_d (their clearances); returns how many. With ``pair_s`` > 0 a pair also has to be
-    nearer than (|v_i| + |v_j|) pair_s + pair_m (present speeds ``speed``): the crowd rules'
-    reach of the pair (cooperation.Cooperation.pair_reach, the same sum), beyond which it pushes
-    exactly nothing: the crowd's neighbours are the few that can push, not all within 30 m."""
+    near_d (their clearances); returns how many. With ``cooperate`` a pair also has to be
+    within the crowd rules' reach of the pair at their present speeds ``speed``
+    (cooperation.pair_reach_at, ``coop`` the rules' packed parameters), beyond which it
+    pushes exactly nothing: the crowd's neighbours are the few that can push, not all
+    within 30 m."""
     xi, yi, ri = pos[i, 0], pos[i, 1], radii[i]
     si = speed[i]
     cnt = 0
@@ -393,7 +391,7 @@ def _uav_neighbours(i, pos, radii, reach, window, sensing, frame, cell_of, uitem
         if centre > sensing:
             continue
         d = centre - ri - radii[j]
-        if d < reach and (pair_s == 0.0 or d < (si + speed[j]) * pair_s + pair_m):
+        if d < reach and (not cooperate or d < pair_reach_at(si + speed[j], coop)):
             w = cnt  # insertion sort by index: a handful of neighbours
             while w > 0 and near_j[w - 1] > j:
                 near_j[w], near_d[w] = near_j[w - 1], near_d[w - 1]
@@ -552,15 +550,12 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
     coop = params[COOP_ROW]
     cooperate = coop[COOP_ON] == 1.0
     uav_reach = reach
-    pair_s = pair_m = 0.0
     if cooperate:   # only the crowd rules push between UAVs: their reach at the fastest present speed
         smax = 0.0
         for k in range(n):
             if active[k]:
                 smax = max(smax, speed[k])
-        pair_s, pair_m = coop[CO_HORIZON] * (1.0 + PAIR_SLACK), max(coop[CO_SAFE_MISS], coop[CO_PERSONAL]) * \
-            (1.0 + PAIR_SLACK) + PAIR_SLACK
-        uav_reach = 2.0 * smax * pair_s + pair_m
+        uav_reach = pair_reach_at(2.0 * smax, coop)
     window = uav_reach + 2 * r_max
     window = window + 1e-9 * (1.0 + window)  # the grid only pre-selects; d < uav_reach decides
     ustart = iwork[lay[S_START]:lay[S_USER]]
@@ -574,7 +569,7 @@ def fepf_forces(pos, vel, radii, speeds, masses, goals, active, tables, out):
         acc[1] = 0.0
         # pushes in the reference's canonical order: UAVs, static obstacles, merged ellipses, each by index
         for u in range(_uav_neighbours(i, pos, radii, uav_reach, window, consts[C_SENSING], frame, cell_of, uitems,
-                                       ustart, near_j, near_d, speed, pair_s, pair_m)):
+                                       ustart, near_j, near_d, speed, cooperate, coop)):
             j = near_j[u]
             if cooperate:   # the crowd rules (cooperation.py), in the same place of the sum
                 fx, fy = cooperative_push_at(pos[j, 0] - xi, pos[j, 1] - yi, vel[i, 0], vel[i, 1], vel[j, 0], vel[j, 1],
