@@ -6,6 +6,10 @@ reading, written as tuning/results/crowd/fepf1.toml and fepf2.toml (``fepf1-crow
 reading; the provenance says so and names the file it came from with its SHA-256.
 
     python -m tuning.crowd_models
+
+The GA's retrainings in the crowd design (records, not shipped: docs/crowds.md) fly as
+plugin controllers: ``--controllers tuning.crowd_models:ga_fepf1`` (``ga_fepf2``), with
+``+shield`` like any other.
 """
 
 from __future__ import annotations
@@ -30,6 +34,24 @@ def crowd_model(source: Path) -> str:
                   "genome_from_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
                   "cooperation": "crowd"}
     return format_params(p.genome, p.threshold, provenance, design=replace(p.design, cooperation="crowd"))
+
+
+def _ga_model(name: str, world, params=None):
+    from fepf_pymunk.controllers.fepf import Fepf
+    from fepf_pymunk.fuzzy.params import load_params
+    if params is not None:
+        raise ValueError(f"{name} is a recorded parameter file; use --controller fepf --params FILE")
+    return Fepf.build(world, load_params(OUT / f"{name}.toml"), name=name)
+
+
+def ga_fepf1(world, params=None):
+    """FEPF1 as the GA retrained it with crowds (tuning/results/crowd/fepf1-ga.toml)."""
+    return _ga_model("fepf1-ga", world, params)
+
+
+def ga_fepf2(world, params=None):
+    """FEPF2 as the GA retrained it with crowds (tuning/results/crowd/fepf2-ga.toml)."""
+    return _ga_model("fepf2-ga", world, params)
 
 
 def main(argv: list[str] | None = None) -> int:
