@@ -112,3 +112,21 @@ def test_the_crowd_models_are_the_shipped_genomes_with_the_rules_on():
     # FEPF1 with the rules is the default (docs/crowds.md); FEPF2 stays the paper's reading, the rules beside
     assert SHIPPED["fepf1"] == SHIPPED["fepf1-crowd"] and SHIPPED["fepf1-nocrowd"] == SOURCES["fepf1"]
     assert SHIPPED["fepf2"] == SOURCES["fepf2"]
+
+
+def test_the_gas_crowd_retrainings_are_records_that_fly_as_plugins():
+    """tuning/results/crowd/fepf{1,2}-ga.toml (docs/crowds.md, "The FEPF trained with crowds"):
+    crowd-design parameter files, flown as ``tuning.crowd_models:ga_fepf1`` / ``ga_fepf2``;
+    FEPF2's is the shipped genome as the Close row's floor repairs it (nothing beat it)."""
+    from fepf_pymunk import make_controller
+    from fepf_pymunk.fuzzy.genome import close_floor
+    from fepf_pymunk.fuzzy.params import SHIPPED, load_params
+    from tuning.crowd_models import OUT
+    world, _ = generate_crowd(Crowd("antipodal", 8), 1)
+    for name, tau in (("fepf1", 2.0), ("fepf2", 4.0)):
+        record = load_params(OUT / f"{name}-ga.toml")
+        assert record.design.cooperation == "crowd" and record.design.close_floor == 2
+        controller = make_controller(f"tuning.crowd_models:ga_{name}", world)
+        assert abs(controller.threshold - tau) < 1e-9 and controller.cooperation.safe_miss == 2.0 + round(tau - 2.0)
+    shipped = load_params(SHIPPED["fepf2"]).genome
+    assert np.array_equal(load_params(OUT / "fepf2-ga.toml").genome, close_floor(shipped, 2))
