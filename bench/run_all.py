@@ -1,11 +1,12 @@
 """The whole benchmark suite, one script after another; each prints its figures beside
 their references measured in the same run.
 
-    python bench/run_all.py [--protocol] [--hostile]
+    python bench/run_all.py [--protocol] [--hostile] [--crowd]
 
 --protocol also times the paper's full 600-case comparison (EPF, FEPF1, FEPF2 on 2 workers;
 about 5 minutes here), by running `python -m fepf_pymunk compare --paper` into a fresh
-temporary folder.
+temporary folder. --crowd also flies bench_crowd.py (the 1,000-UAV antipodal circle, FEPF1
+with the filter against ORCA; about 4 minutes).
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="Run every bench/ script and print its figures beside their references.")
     ap.add_argument("--protocol", action="store_true", help="also time the paper's 600-case comparison (~5 min)")
     ap.add_argument("--hostile", action="store_true", help="also run bench_hostile.py (hostile inputs, ~10 min)")
+    ap.add_argument("--crowd", action="store_true", help="also run bench_crowd.py (the 1,000-UAV circle, ~4 min)")
     args = ap.parse_args(argv)
     failed = 0
-    for script in SCRIPTS + (["bench_hostile.py"] if args.hostile else []):
+    for script in SCRIPTS + (["bench_hostile.py"] if args.hostile else []) + (["bench_crowd.py"] if args.crowd else []):
         print(f"\n=== {script}", flush=True)
         failed += subprocess.run([sys.executable, str(HERE / script)]).returncode != 0
     if args.protocol:
