@@ -30,15 +30,14 @@ def controller_names(spec: str, source: str, flag: str, shield: str | None = Non
     may end in ``+track``: on tracked states, and ``+shield``: with the safety filter; both
     are written NAME+track+shield). ``shield``: "on" flies every one with the filter,
     "both" each without and then with it (side by side in a report)."""
-    from fepf_pymunk.controllers import CONTROLLERS, base_name, canonical_name, known
-    from fepf_pymunk.controllers.plugins import load_factory
+    from fepf_pymunk.controllers import base_name, canonical_name, exists, known
     from fepf_pymunk.simulation.shield import SUFFIX
     from fepf_pymunk.simulation.tracking import SUFFIX as TRACK
     names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
     # ours, or a plugin that imports (a broken one is its own one line, before anything flies)
-    unknown = [c for c in names if base_name(c) not in CONTROLLERS and load_factory(base_name(c)) is None]
+    unknown = [c for c in names if not exists(base_name(c))]
     if unknown:
         raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; any of them{TRACK} "
                                        f"on tracked states, {SUFFIX} with the safety filter)")

@@ -1,6 +1,7 @@
 """Layer 4, ``controllers``: the methods — APF and EPF (``potential``), FEPF (``fepf``,
 its compiled step ``kernel``, ``fields``, ``blocking``, ``ellipse``, ``explain``), ORCA
-(``orca``), ``direct`` — each a pure function of the ``simulation.step`` observation,
+(``orca``), navground's behaviours (``navground``: ``navground:NAME``, the navground extra),
+``direct`` — each a pure function of the ``simulation.step`` observation,
 the autopilot they share (``base``), the crowd rules every potential field flies
 between UAVs (``cooperation``), and this registry: a name on the command line -> a
 factory building the controller, plugins included (``plugins``: entry points and
@@ -100,6 +101,9 @@ def make_controller(name: str, world: WorldSpec, params: str | None = None) -> C
         return Tracked(make_controller(name[:-len(TRACK)], world, params))
     if name in CONTROLLERS:
         return CONTROLLERS[name](world, params=params)
+    if name.startswith("navground:"):   # navground's behaviours (the navground extra; controllers/navground.py)
+        from fepf_pymunk.controllers.navground import make
+        return make(name, world, params)
     factory = load_factory(name)
     if factory is None:
         raise ValueError(f"unknown controller '{name}' ({known()}; any of them{TRACK} on tracked states, "
@@ -122,6 +126,20 @@ def _split(name: str) -> tuple[str, bool, bool]:
             return name, track, shield
 
 
+def exists(name: str) -> bool:
+    """Whether a controller name (without +track / +shield) can be built: ours, navground's
+    (``navground:NAME``, checked against navground's registry: a NavgroundError says why
+    not), or a plugin that imports (a broken one raises its own PluginError)."""
+    from fepf_pymunk.controllers.plugins import load_factory
+    if name in CONTROLLERS:
+        return True
+    if name.startswith("navground:"):
+        from fepf_pymunk.controllers.navground import check
+        check(name)
+        return True
+    return load_factory(name) is not None
+
+
 def base_name(name: str) -> str:
     """The controller a name builds on, without ``+track`` and ``+shield``."""
     return _split(name)[0]
@@ -140,7 +158,7 @@ def known() -> str:
     from fepf_pymunk.controllers.plugins import registered
     plugins = sorted(registered())
     return (f"choose from {', '.join(CONTROLLERS)}" + (f", the plugins {', '.join(plugins)}" if plugins else "")
-            + " or package.module:factory")
+            + ", navground:BEHAVIOUR (the navground extra) or package.module:factory")
 
 
 __all__ = ["CONTROLLERS", "Controller", "Observation", "known", "make_controller", "steer_force"]
