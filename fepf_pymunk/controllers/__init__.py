@@ -16,8 +16,10 @@ from __future__ import annotations
 import importlib.util
 from typing import Callable
 
+from fepf_pymunk.controllers import navground
 from fepf_pymunk.controllers.base import steer_force
 from fepf_pymunk.controllers.direct import Direct
+from fepf_pymunk.controllers.navground import is_navground
 from fepf_pymunk.simulation.step import Controller, Observation
 from fepf_pymunk.world.spec import WorldSpec
 
@@ -101,9 +103,8 @@ def make_controller(name: str, world: WorldSpec, params: str | None = None) -> C
         return Tracked(make_controller(name[:-len(TRACK)], world, params))
     if name in CONTROLLERS:
         return CONTROLLERS[name](world, params=params)
-    if name.startswith("navground:"):   # navground's behaviours (the navground extra; controllers/navground.py)
-        from fepf_pymunk.controllers.navground import make
-        return make(name, world, params)
+    if is_navground(name):   # navground's behaviours (the navground extra; controllers/navground.py)
+        return navground.make(name, world, params)
     factory = load_factory(name)
     if factory is None:
         raise ValueError(f"unknown controller '{name}' ({known()}; any of them{TRACK} on tracked states, "
@@ -133,9 +134,8 @@ def exists(name: str) -> bool:
     from fepf_pymunk.controllers.plugins import load_factory
     if name in CONTROLLERS:
         return True
-    if name.startswith("navground:"):
-        from fepf_pymunk.controllers.navground import check
-        check(name)
+    if is_navground(name):
+        navground.check(name)
         return True
     return load_factory(name) is not None
 
