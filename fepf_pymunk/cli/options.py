@@ -36,7 +36,7 @@ def controller_names(spec: str, source: str, flag: str, shield: str | None = Non
     names = comma_list(spec)
     if not names:
         raise InputError(source, flag, "needs at least one controller name")
-    # ours, or a plugin that imports (a broken one is its own one line, before anything flies)
+    # ours, navground's, or a plugin that imports (a broken one is its own one line, before anything flies)
     unknown = [c for c in names if not exists(base_name(c))]
     if unknown:
         raise InputError(source, flag, f"unknown controller {unknown[0]!r} ({known()}; any of them{TRACK} "

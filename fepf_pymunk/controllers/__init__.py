@@ -19,7 +19,6 @@ from typing import Callable
 from fepf_pymunk.controllers import navground
 from fepf_pymunk.controllers.base import steer_force
 from fepf_pymunk.controllers.direct import Direct
-from fepf_pymunk.controllers.navground import is_navground
 from fepf_pymunk.simulation.step import Controller, Observation
 from fepf_pymunk.world.spec import WorldSpec
 
@@ -103,7 +102,7 @@ def make_controller(name: str, world: WorldSpec, params: str | None = None) -> C
         return Tracked(make_controller(name[:-len(TRACK)], world, params))
     if name in CONTROLLERS:
         return CONTROLLERS[name](world, params=params)
-    if is_navground(name):   # navground's behaviours (the navground extra; controllers/navground.py)
+    if navground.is_navground(name):   # navground's behaviours (the navground extra; controllers/navground.py)
         return navground.make(name, world, params)
     factory = load_factory(name)
     if factory is None:
@@ -134,7 +133,7 @@ def exists(name: str) -> bool:
     from fepf_pymunk.controllers.plugins import load_factory
     if name in CONTROLLERS:
         return True
-    if is_navground(name):
+    if navground.is_navground(name):
         navground.check(name)
         return True
     return load_factory(name) is not None

@@ -65,9 +65,17 @@ def is_navground(name: str) -> bool:
     return name.startswith(PREFIX)
 
 
+BOOLEANS = {"1": True, "true": True, "yes": True, "on": True, "0": False, "false": False, "no": False, "off": False}
+
+
 def _cast(value, type_name: str):
     if type_name == "bool":
-        return value if isinstance(value, bool) else str(value).strip().lower() in ("1", "true", "yes", "on")
+        if isinstance(value, bool):
+            return value
+        word = str(value).strip().lower()
+        if word not in BOOLEANS:
+            raise ValueError(value)
+        return BOOLEANS[word]
     if type_name == "int":
         return int(value)
     if type_name == "float":
@@ -109,6 +117,7 @@ class NavgroundController:
         self._world: Any = None   # the shadow navground.sim.World, built at the first step
         self._agents: list = []
         self._desired = np.zeros((len(self.world.uavs), 2))
+        self._goals = np.full((len(self.world.uavs), 2), np.nan)   # the targets the agents have (NaN: none yet)
 
     def _build(self, sensing: float) -> None:
         """The shadow world, at the first step (the observation says how far a UAV sees)."""
@@ -129,8 +138,6 @@ class NavgroundController:
             k = core.kinematics.OmnidirectionalKinematics(u.speed, MAX_ANGULAR_SPEED)
             estimation = sim.state_estimations.BoundedStateEstimation(range=float(sensing))
             a = sim.Agent(radius=u.radius, behavior=b, kinematics=k, state_estimations=[estimation])
-            a.position = tuple(u.start)
-            b.target = core.Target.Point(tuple(u.goal), GOAL_TOLERANCE_M)
             w.add_agent(a)
             self._agents.append(a)
         for o in self.world.obstacles:
@@ -147,12 +154,15 @@ class NavgroundController:
         core = self._core
         if self._world is None:
             self._build(obs.sensing_range)
+        retarget = (obs.goals != self._goals).any(axis=1)   # a route's next point, or the first step
         for i, a in enumerate(self._agents):
             if obs.active[i]:
                 a.position = (float(obs.positions[i, 0]), float(obs.positions[i, 1]))
                 a.velocity = (float(obs.velocities[i, 0]), float(obs.velocities[i, 1]))
-                a.behavior.target = core.Target.Point((float(obs.goals[i, 0]), float(obs.goals[i, 1])),
-                                                      GOAL_TOLERANCE_M)
+                if retarget[i]:
+                    a.behavior.target = core.Target.Point((float(obs.goals[i, 0]), float(obs.goals[i, 1])),
+                                                          GOAL_TOLERANCE_M)
+                    self._goals[i] = obs.goals[i]
             else:
                 a.position = (PARKED_AT_M + 10.0 * i, PARKED_AT_M)
                 a.velocity = (0.0, 0.0)
